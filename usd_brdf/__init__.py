@@ -1,0 +1,6 @@
+"""usd_brdf: measured BRDFs from reflectometer data to colour-managed USD material assets."""
+
+from .errors import UsdBrdfError
+
+__version__ = "0.1.0"
+__all__ = ["UsdBrdfError", "__version__"]
