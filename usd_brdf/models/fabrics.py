@@ -22,12 +22,13 @@ def silk_lining() -> BrdfModel:
     Follows the yarn structure of Irawan & Marschner, "Specular Reflection from Woven
     Cloth", ACM TOG 2012: warp and weft yarns each reflect in a highlight elongated
     across their own direction. Each yarn family is modelled as an anisotropic GGX
-    lobe (Walter et al. 2007, Heitz 2014) narrow along the thread and wide across it,
-    the warp (+X) dyed crimson and the weft (+Y) gold, so the highlight changes colour
-    with azimuth (shot silk), over a dark crimson Lambertian base.
+    lobe (Walter et al. 2007, Heitz 2014) narrow along the thread and wide across it.
+    A satin lining is warp-faced, so the warp (+X, crimson) lobe dominates the weft
+    (+Y, gold) one; the highlight changes colour with azimuth (shot silk), over a
+    dark crimson Lambertian base.
     """
-    warp = GGX(alpha_x=0.08, alpha_y=0.45, f0=1.0, weight=(0.62, 0.16, 0.14), name="warp")
-    weft = GGX(alpha_x=0.40, alpha_y=0.10, f0=1.0, weight=(0.30, 0.24, 0.06), name="weft")
+    warp = GGX(alpha_x=0.06, alpha_y=0.50, f0=1.0, weight=(0.70, 0.19, 0.16), name="warp")
+    weft = GGX(alpha_x=0.35, alpha_y=0.08, f0=1.0, weight=(0.18, 0.15, 0.04), name="weft")
     base = Lambert(albedo=(0.06, 0.012, 0.02), name="base")
     return named(warp + weft + base, "silk_lining")
 

@@ -1,0 +1,43 @@
+"""Shared test fixtures: paths to the real data, seeded generators, hypothesis profiles."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import settings
+
+# Compiled kernels make the first call slow; CI runs are derandomised (reproducible).
+settings.register_profile("dev", deadline=None, max_examples=200)
+settings.register_profile("ci", deadline=None, max_examples=200, derandomize=True)
+settings.load_profile("ci" if os.environ.get("CI") else "dev")
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_DATA = REPO.parent / "shared" / "data"
+MBSDF_DIR = SHARED_DATA / "mbsdf"
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)
+
+
+@pytest.fixture
+def mbsdf_files() -> list[Path]:
+    files = sorted(MBSDF_DIR.glob("*.mbsdf"))
+    if not files:
+        pytest.skip(f"real .mbsdf data not found in {MBSDF_DIR}")
+    return files
+
+
+def hemisphere(rng: np.random.Generator, n: int, min_cos: float = 0.0) -> np.ndarray:
+    """Directions uniform over the upper hemisphere with cos(theta) > min_cos, (n, 3)."""
+    out = np.empty((0, 3))
+    while len(out) < n:
+        v = rng.normal(size=(2 * n, 3))
+        v[:, 2] = np.abs(v[:, 2])
+        v /= np.linalg.norm(v, axis=1, keepdims=True)
+        out = np.concatenate([out, v[v[:, 2] > min_cos]])
+    return out[:n]

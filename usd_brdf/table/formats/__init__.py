@@ -1,0 +1,63 @@
+"""Table file formats: one reader and one writer per format, one dispatcher.
+
+``read_table(path, format=None)`` and ``write_table(table, path, format=None)`` pick
+the format from the file extension unless ``format`` names it; an unknown format
+raises an error listing the known ones.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+from ...errors import TableFormatError
+from ..brdf_table import BrdfTable
+from .exr import read_table_exr, write_table_exr
+from .mbsdf import read_table_mbsdf, write_table_mbsdf
+from .merl import read_table_merl, write_table_merl
+
+READERS: dict[str, Callable[[Path], BrdfTable]] = {
+    "exr": read_table_exr,
+    "merl": read_table_merl,
+    "mbsdf": read_table_mbsdf,
+}
+WRITERS: dict[str, Callable[[BrdfTable, Path], None]] = {
+    "exr": write_table_exr,
+    "merl": write_table_merl,
+    "mbsdf": write_table_mbsdf,
+}
+EXTENSIONS = {".exr": "exr", ".binary": "merl", ".mbsdf": "mbsdf"}
+
+
+def format_of(path: str | os.PathLike, format: str | None = None) -> str:
+    """The format name for ``path``: ``format`` if given, else from the extension."""
+    if format is not None:
+        if format not in READERS:
+            raise TableFormatError(f"unknown table format {format!r}; known: {', '.join(READERS)}")
+        return format
+    ext = Path(path).suffix.lower()
+    try:
+        return EXTENSIONS[ext]
+    except KeyError:
+        known = ", ".join(f"{e} ({n})" for e, n in EXTENSIONS.items())
+        raise TableFormatError(f"{path}: unknown table extension {ext!r}; known: {known}") from None
+
+
+def read_table(path: str | os.PathLike, format: str | None = None) -> BrdfTable:
+    """Read a table file of any known format."""
+    path = Path(path)
+    fmt = format_of(path, format)
+    if not path.is_file():
+        raise TableFormatError(f"{path}: no such file")
+    return READERS[fmt](path)
+
+
+def write_table(table: BrdfTable, path: str | os.PathLike, format: str | None = None) -> None:
+    """Write a table file of any known format, atomically."""
+    WRITERS[format_of(path, format)](table, Path(path))
+
+
+__all__ = ["read_table", "write_table", "format_of", "READERS", "WRITERS", "EXTENSIONS",
+           "read_table_exr", "write_table_exr", "read_table_merl", "write_table_merl",
+           "read_table_mbsdf", "write_table_mbsdf"]

@@ -1,0 +1,252 @@
+"""The table file: an OpenEXR atlas read and written with OpenImageIO.
+
+Contract (docs/table-format.md has the full spec):
+
+* The last two axes form one tile (rows = second-to-last axis, columns = last axis);
+  leading axes lay the tiles out row-major: the first leading axis goes down, the
+  second across. ``incidentOutgoing`` (theta_i, phi_i, theta_o, phi_o) is therefore
+  an image of ``n_theta_i * n_theta_o`` rows by ``n_phi_i * n_phi_o`` columns, each
+  tile the outgoing hemisphere for one incident direction.
+* float32 pixels, lossless ZIP compression; channels are the table's channels
+  (``R, G, B`` or one per wavelength, e.g. ``550nm``) plus optional ``confidence``.
+* Metadata: ``usdBrdf:formatVersion`` (int), ``usdBrdf:parameterization``,
+  ``usdBrdf:axes`` (JSON), ``usdBrdf:channels`` (JSON, the channel order, since EXR
+  sorts channel names), ``usdBrdf:colorSpace``, ``usdBrdf:units`` ("1/sr"),
+  ``usdBrdf:provenance`` (JSON).
+
+The reader checks every field against the header before it reads any pixel.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import OpenImageIO as oiio
+
+from ...atomic import atomic_path
+from ...errors import TableFormatError
+from ..brdf_table import UNITS, Axis, BrdfTable, check_axis
+from ..parameterization import PARAMETERIZATIONS
+
+FORMAT_VERSION = 1
+CONFIDENCE = "confidence"
+#: The largest table a reader accepts, in float32 values (1 GiB).
+MAX_READ_VALUES = 1 << 28
+_KEYS = ("formatVersion", "parameterization", "axes", "channels", "colorSpace", "units", "provenance")
+
+
+# --- layout ------------------------------------------------------------------------
+
+
+def atlas_size(shape: tuple[int, ...]) -> tuple[int, int]:
+    """(height, width) of the atlas image for a table of axis sizes ``shape``."""
+    *lead, rows, cols = shape
+    down = lead[0] if len(lead) >= 1 else 1
+    across = lead[1] if len(lead) >= 2 else 1
+    return down * rows, across * cols
+
+
+def to_atlas(grid: np.ndarray) -> np.ndarray:
+    """A ``(*shape, C)`` grid laid out as an ``(height, width, C)`` atlas."""
+    *shape, nc = grid.shape
+    if len(shape) == 4:
+        return grid.transpose(0, 2, 1, 3, 4).reshape(shape[0] * shape[2], shape[1] * shape[3], nc)
+    if len(shape) == 3:
+        return grid.reshape(shape[0] * shape[1], shape[2], nc)
+    raise TableFormatError(f"atlas layout needs 3 or 4 axes, got {len(shape)}")
+
+
+def from_atlas(atlas: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """Inverse of :func:`to_atlas`: ``(height, width, C)`` -> ``(*shape, C)``."""
+    nc = atlas.shape[-1]
+    if len(shape) == 4:
+        n0, n1, n2, n3 = shape
+        return atlas.reshape(n0, n2, n1, n3, nc).transpose(0, 2, 1, 3, 4)
+    return atlas.reshape(*shape, nc)
+
+
+# --- writing -----------------------------------------------------------------------
+
+
+def write_table_exr(table: BrdfTable, path: str | os.PathLike) -> None:
+    """Write ``table`` to ``path`` as an EXR atlas, atomically."""
+    path = Path(path)
+    grid = table.values
+    names = list(table.channels)
+    if table.confidence is not None:
+        grid = np.concatenate([grid, table.confidence[..., None]], axis=-1)
+        names.append(CONFIDENCE)
+    pixels = np.ascontiguousarray(to_atlas(grid), dtype=np.float32)
+    height, width = pixels.shape[:2]
+    spec = oiio.ImageSpec(width, height, len(names), oiio.FLOAT)
+    spec.channelnames = tuple(names)
+    spec.attribute("compression", "zip")
+    spec.attribute("usdBrdf:formatVersion", FORMAT_VERSION)
+    spec.attribute("usdBrdf:parameterization", table.parameterization)
+    spec.attribute("usdBrdf:axes", json.dumps([a.to_json() for a in table.axes]))
+    spec.attribute("usdBrdf:channels", json.dumps(names))
+    spec.attribute("usdBrdf:colorSpace", table.color_space)
+    spec.attribute("usdBrdf:units", table.units)
+    spec.attribute("usdBrdf:provenance", json.dumps(table.provenance, sort_keys=True))
+    with atomic_path(path) as tmp:
+        out = oiio.ImageOutput.create(str(tmp))
+        if out is None:
+            raise TableFormatError(f"{path}: cannot create an EXR writer: {oiio.geterror()}")
+        ok = out.open(str(tmp), spec) and out.write_image(pixels)
+        err = out.geterror()
+        out.close()
+        if not ok:
+            raise TableFormatError(f"{path}: EXR write failed: {err}")
+
+
+# --- reading -----------------------------------------------------------------------
+
+
+def read_table_exr(path: str | os.PathLike) -> BrdfTable:
+    """Read and validate an EXR table file; any mismatch raises :class:`TableFormatError`."""
+    path = Path(path)
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise TableFormatError(f"{path}: cannot open as an image: {oiio.geterror() or 'unknown error'}")
+    try:
+        if inp.format_name() != "openexr":
+            raise TableFormatError(f"{path}: expected an OpenEXR file, found {inp.format_name()!r}")
+        spec = inp.spec()
+        header = _read_header(path, spec)
+        pixels = inp.read_image(0, 0, 0, spec.nchannels, "float")
+        if pixels is None or inp.has_error:
+            raise TableFormatError(f"{path}: pixel data unreadable (truncated or corrupt): {inp.geterror()}")
+    finally:
+        inp.close()
+    return _build_table(path, header, np.asarray(pixels, dtype=np.float32), spec)
+
+
+def _meta(path: Path, spec, key: str, kind: type) -> Any:
+    name = f"usdBrdf:{key}"
+    value = spec.getattribute(name)
+    if value is None:
+        raise TableFormatError(f"{path}: metadata {name} missing")
+    if not isinstance(value, kind):
+        raise TableFormatError(f"{path}: metadata {name} must be {kind.__name__}, found {type(value).__name__}")
+    return value
+
+
+def _json(path: Path, spec, key: str) -> Any:
+    text = _meta(path, spec, key, str)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise TableFormatError(f"{path}: metadata usdBrdf:{key} is not valid JSON ({e.msg} at char {e.pos})") from None
+
+
+def _read_header(path: Path, spec) -> dict[str, Any]:
+    """Every metadata field parsed and checked against the image header; no pixels read."""
+    version = _meta(path, spec, "formatVersion", int)
+    if version != FORMAT_VERSION:
+        raise TableFormatError(f"{path}: usdBrdf:formatVersion expected {FORMAT_VERSION}, found {version}")
+    pname = _meta(path, spec, "parameterization", str)
+    if pname not in PARAMETERIZATIONS:
+        raise TableFormatError(
+            f"{path}: usdBrdf:parameterization {pname!r} unknown; known: {', '.join(PARAMETERIZATIONS)}"
+        )
+    axes = _parse_axes(path, _json(path, spec, "axes"), pname)
+    channels = _json(path, spec, "channels")
+    if not (isinstance(channels, list) and channels and all(isinstance(c, str) for c in channels)):
+        raise TableFormatError(f"{path}: usdBrdf:channels must be a non-empty JSON list of names")
+    if len(set(channels)) != len(channels) or set(channels) != set(spec.channelnames):
+        raise TableFormatError(
+            f"{path}: usdBrdf:channels says {channels}, the image has channels {list(spec.channelnames)}"
+        )
+    units = _meta(path, spec, "units", str)
+    if units != UNITS:
+        raise TableFormatError(f"{path}: usdBrdf:units expected {UNITS!r}, found {units!r}")
+    provenance = _json(path, spec, "provenance")
+    if not isinstance(provenance, dict):
+        raise TableFormatError(f"{path}: usdBrdf:provenance must be a JSON object")
+    shape = tuple(len(a) for a in axes)
+    height, width = atlas_size(shape)
+    if (spec.height, spec.width) != (height, width):
+        raise TableFormatError(
+            f"{path}: axes say {'x'.join(map(str, shape))} cells (atlas {width}x{height}), "
+            f"pixels hold {spec.width}x{spec.height}"
+        )
+    if spec.x != 0 or spec.y != 0 or spec.depth != 1:
+        raise TableFormatError(f"{path}: data window must start at 0,0 with depth 1, found {spec.x},{spec.y} depth {spec.depth}")
+    if width * height * spec.nchannels > MAX_READ_VALUES:
+        raise TableFormatError(
+            f"{path}: {width}x{height}x{spec.nchannels} values exceed the limit of {MAX_READ_VALUES}"
+        )
+    if str(spec.format) != "float":
+        raise TableFormatError(f"{path}: pixel type expected float (32-bit), found {spec.format}")
+    return {
+        "parameterization": pname, "axes": axes, "channels": channels, "units": units,
+        "color_space": _meta(path, spec, "colorSpace", str), "provenance": provenance,
+    }
+
+
+def _parse_axes(path: Path, data: Any, pname: str) -> tuple[Axis, ...]:
+    domains = PARAMETERIZATIONS[pname].domains
+    if not isinstance(data, list) or len(data) != len(domains):
+        raise TableFormatError(f"{path}: usdBrdf:axes must list {len(domains)} axes for {pname}")
+    axes = []
+    for entry, dom in zip(data, domains):
+        if not isinstance(entry, dict) or entry.get("name") != dom.name:
+            found = entry.get("name") if isinstance(entry, dict) else entry
+            raise TableFormatError(f"{path}: usdBrdf:axes expected axis {dom.name!r}, found {found!r}")
+        values = entry.get("values")
+        if not isinstance(values, list) or not all(isinstance(v, (int, float)) for v in values):
+            raise TableFormatError(f"{path}: usdBrdf:axes {dom.name}.values must be a list of numbers")
+        periodic = entry.get("periodic")
+        if periodic is not (dom.period is not None):
+            raise TableFormatError(
+                f"{path}: usdBrdf:axes {dom.name}.periodic expected {dom.period is not None}, found {periodic}"
+            )
+        if periodic and entry.get("period") != dom.period:
+            raise TableFormatError(
+                f"{path}: usdBrdf:axes {dom.name}.period expected {dom.period!r}, found {entry.get('period')!r}"
+            )
+        axis = Axis(dom.name, np.array(values, dtype=np.float64), dom.period)
+        try:
+            check_axis(axis, dom)
+        except Exception as e:
+            raise TableFormatError(f"{path}: usdBrdf:axes: {e}") from None
+        axes.append(axis)
+    return tuple(axes)
+
+
+def _build_table(path: Path, header: dict[str, Any], pixels: np.ndarray, spec) -> BrdfTable:
+    order = [list(spec.channelnames).index(c) for c in header["channels"]]
+    grid = from_atlas(pixels[..., order], tuple(len(a) for a in header["axes"]))
+    names = header["channels"]
+    _check_pixels(path, grid, names, header["axes"])
+    conf = None
+    if CONFIDENCE in names:
+        k = names.index(CONFIDENCE)
+        conf = grid[..., k]
+        grid = np.delete(grid, k, axis=-1)
+        names = [n for n in names if n != CONFIDENCE]
+        if not names:
+            raise TableFormatError(f"{path}: only a confidence channel, no value channels")
+    return BrdfTable(
+        header["parameterization"], header["axes"], grid, tuple(names), header["color_space"],
+        confidence=conf, provenance=header["provenance"], units=header["units"],
+    )
+
+
+def _check_pixels(path: Path, grid: np.ndarray, names: list[str], axes: tuple[Axis, ...]) -> None:
+    """NaN, Inf or negative values (or confidence outside [0, 1]) raise, naming the first cell."""
+    for k, name in enumerate(names):
+        ch = grid[..., k]
+        hi = 1.0 if name == CONFIDENCE else np.inf
+        bad = ~np.isfinite(ch) | (ch < 0.0) | (ch > hi)
+        if np.any(bad):
+            idx = np.unravel_index(int(np.argmax(bad)), ch.shape)
+            where = ", ".join(f"{a.name}={np.degrees(a.values[i]):.4g} deg" for a, i in zip(axes, idx))
+            allowed = "[0, 1]" if name == CONFIDENCE else "finite and >= 0"
+            raise TableFormatError(
+                f"{path}: channel {name}: {int(bad.sum())} values not {allowed}, first {ch[idx]} at {where}"
+            )
