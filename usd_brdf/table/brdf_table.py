@@ -31,6 +31,8 @@ from . import lookup
 from .parameterization import Parameterization, get_parameterization
 
 UNITS = "1/sr"
+#: The colour-space field of a table whose channels are wavelengths ("550nm", ...).
+SPECTRAL = "spectral"
 MAX_CELLS = 1 << 31  # about 8 GB of float32 RGB: nothing real is larger
 _UNIFORM_RTOL = 1e-9
 
@@ -138,6 +140,7 @@ class BrdfTable:
             object.__setattr__(self, "confidence", _readonly(conf))
         if self.units != UNITS:
             raise TableError(f"units: expected {UNITS!r}, got {self.units!r}")
+        self._check_channels()
         json.dumps(self.provenance)  # provenance must be JSON-serialisable
 
     # --- structure -------------------------------------------------------------
@@ -160,6 +163,25 @@ class BrdfTable:
             if a.name == name:
                 return a
         raise TableError(f"table has no axis {name!r}; axes are {[a.name for a in self.axes]}")
+
+    @property
+    def wavelengths(self) -> np.ndarray | None:
+        """Channel wavelengths in nm for a spectral table, else ``None``."""
+        w = [wavelength_of(c) for c in self.channels]
+        return None if any(x is None for x in w) else np.array(w)
+
+    def _check_channels(self) -> None:
+        if not self.channels or len(set(self.channels)) != len(self.channels):
+            raise TableError(f"channels: need distinct names, got {list(self.channels)}")
+        if "confidence" in self.channels:
+            raise TableError("channels: 'confidence' is reserved for the confidence grid")
+        if self.wavelengths is not None:
+            if self.color_space != SPECTRAL:
+                raise TableError(f"color_space: channels are wavelengths, expected {SPECTRAL!r}, "
+                                 f"got {self.color_space!r}")
+        elif not self.color_space or self.color_space == SPECTRAL:
+            raise TableError(f"color_space: channels {list(self.channels)} need a named OCIO colour space, "
+                             f"got {self.color_space!r}")
 
     def _check_axes(self) -> None:
         p = get_parameterization(self.parameterization)
@@ -317,6 +339,17 @@ class BrdfTable:
         b = self.eval(wo, wi).astype(np.float64)
         scale = np.sqrt(np.mean(((a + b) / 2.0) ** 2))
         return float(np.sqrt(np.mean((a - b) ** 2)) / scale) if scale > 0 else 0.0
+
+
+def wavelength_of(channel: str) -> float | None:
+    """550.0 for a channel named ``"550nm"``; ``None`` for other names."""
+    if not channel.endswith("nm"):
+        return None
+    try:
+        value = float(channel[:-2])
+    except ValueError:
+        return None
+    return value if np.isfinite(value) and value > 0 else None
 
 
 def _direction_pairs(wi, wo) -> tuple[np.ndarray, np.ndarray]:

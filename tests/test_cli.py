@@ -1,0 +1,98 @@
+"""The usd-brdf command: table info / convert / eval, exit codes, one-line errors."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_USAGE, main
+from usd_brdf.frames import spherical_to_direction
+from usd_brdf.models import get_model
+from usd_brdf.table import BrdfTable
+from usd_brdf.table.formats import read_table, write_table
+from tests.conftest import REPO
+
+SHIPPED = REPO / "assets" / "tables" / "carpaint_red.mbsdf"
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_info_on_the_shipped_measured_table(capsys):
+    code, out, err = run(capsys, "table", "info", SHIPPED)
+    assert code == EXIT_OK
+    for expected in ("incidentOutgoingIsotropic", "theta_i", "45 nodes", "delta_phi", "90 nodes",
+                     "Linear Rec.709 (sRGB)", "1/sr", "directional albedo", "reciprocity error",
+                     "negative values    68340", "clamped to 0", "peak"):
+        assert expected in out, expected
+    assert "68340 negative values" in err  # the import warning, one line
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_info_json(capsys, tmp_path):
+    table = BrdfTable.from_model(get_model("lambert"), "incidentOutgoingIsotropic", (8, 8, 6))
+    write_table(table, tmp_path / "l.exr")
+    code, out, _ = run(capsys, "table", "info", tmp_path / "l.exr", "--json")
+    s = json.loads(out)
+    assert code == EXIT_OK and s["format"] == "exr" and s["cells"] == 384
+    assert np.allclose(s["albedo_range"], 0.5, rtol=1e-4)
+    assert s["reciprocity_error"] < 1e-6
+
+
+def test_convert_chain_and_eval(capsys, tmp_path):
+    exr, merl = tmp_path / "c.exr", tmp_path / "c.binary"
+    assert run(capsys, "table", "convert", SHIPPED, exr)[0] == EXIT_OK
+    assert run(capsys, "table", "convert", exr, merl)[0] == EXIT_OK
+    assert read_table(merl).shape == (90, 90, 180)
+    code, out, _ = run(capsys, "table", "eval", exr, "--wi", "30,0", "--wo", "30,180")
+    assert code == EXIT_OK
+    table = read_table(exr)
+    f = table.eval(spherical_to_direction(np.radians(30), 0.0), spherical_to_direction(np.radians(30), np.pi))[0]
+    assert out.startswith("f = R ") and f"{f[0]:.6g}" in out and "1/sr" in out
+
+
+@pytest.mark.parametrize("argv, code, message", [
+    (["table", "info", "missing.exr"], EXIT_BAD_INPUT, "missing.exr: no such file"),
+    (["table", "info", "x.txt"], EXIT_BAD_INPUT, "unknown table extension '.txt'"),
+    (["table", "convert", SHIPPED, "out.png"], EXIT_BAD_INPUT, "out.png: unknown table extension"),
+    (["table", "eval", SHIPPED, "--wi", "95,0", "--wo", "0,0"], EXIT_USAGE, "theta = 95.0 deg outside [0, 90]"),
+    (["table", "eval", SHIPPED, "--wi", "30", "--wo", "0,0"], EXIT_USAGE, "expected THETA,PHI"),
+])
+def test_bad_input_gives_one_line_and_an_exit_code(argv, code, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    try:
+        got = main([str(a) for a in argv])
+    except SystemExit as e:  # argparse usage errors
+        got = e.code
+    _, err = capsys.readouterr()
+    assert got == code
+    assert message in err and "Traceback" not in err
+
+
+def test_corrupt_file_fails_without_output(capsys, tmp_path):
+    bad = tmp_path / "bad.exr"
+    bad.write_bytes(b"\x76\x2f\x31\x01" + bytes(100))
+    out_path = tmp_path / "out.binary"
+    code, _, err = run(capsys, "table", "convert", bad, out_path)
+    assert code == EXIT_BAD_INPUT and "bad.exr" in err
+    assert not out_path.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["bad.exr"]
+
+
+def test_console_script_exit_codes_and_debug(tmp_path):
+    exe = shutil.which("usd-brdf")
+    cmd = [exe] if exe else [sys.executable, "-m", "usd_brdf.cli"]
+    ok = subprocess.run(cmd + ["table", "info", str(SHIPPED), "--no-albedo"], capture_output=True, text=True)
+    assert ok.returncode == 0 and "incidentOutgoingIsotropic" in ok.stdout
+    bad = subprocess.run(cmd + ["table", "info", str(tmp_path / "none.exr")], capture_output=True, text=True)
+    assert bad.returncode == EXIT_BAD_INPUT
+    assert bad.stderr.strip().splitlines() == [f"usd-brdf: error: {tmp_path / 'none.exr'}: no such file"]
+    dbg = subprocess.run(cmd + ["--debug", "table", "info", str(tmp_path / "none.exr")], capture_output=True, text=True)
+    assert dbg.returncode != 0 and "Traceback" in dbg.stderr
