@@ -131,7 +131,13 @@ def _one_line_warnings(message, category, filename, lineno, file=None, line=None
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    warnings.showwarning = _one_line_warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")  # a user sees every data warning, once
+        warnings.showwarning = _one_line_warnings
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         return args.func(args)
     except BrokenPipeError:  # output piped into `head` and closed: not an error

@@ -199,7 +199,7 @@ class BrdfTable:
         """Folded coordinates ``(N, ndim)`` of direction pairs (compiled; equals ``param.coords``)."""
         wi, wo = _direction_pairs(wi, wo)
         out = np.empty((wi.shape[0], len(self.axes)))
-        lookup.coords_kernel(lookup.KIND[self.parameterization], wi, wo, out)
+        lookup.COORD_KERNELS[len(self.axes)](lookup.KIND[self.parameterization], wi, wo, out)
         return out
 
     def eval(self, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
@@ -208,11 +208,13 @@ class BrdfTable:
         ``wi``, ``wo``: ``(N, 3)`` unit vectors in the local frame (or one ``(3,)``
         direction broadcast against the other). Multilinear in the table's axes.
         """
+        return self._eval_grid(self.values.reshape(self.n_cells, -1), wi, wo)
+
+    def _eval_grid(self, flat_values: np.ndarray, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
+        """Fused direction -> coordinate -> multilinear lookup of ``(cells, C)`` values."""
         wi, wo = _direction_pairs(wi, wo)
-        flat = self.values.reshape(self.n_cells, -1)
-        out = np.empty((wi.shape[0], flat.shape[1]), dtype=np.float32)
-        kernel = lookup.EVAL_KERNELS[len(self.axes)]
-        kernel(lookup.KIND[self.parameterization], wi, wo, *self._kernel_axes, flat, out)
+        out = np.empty((wi.shape[0], flat_values.shape[1]), dtype=np.float32)
+        lookup.EVAL_KERNELS[self.parameterization](wi, wo, *self._kernel_axes, flat_values, out)
         return out
 
     def eval_cos(self, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
@@ -225,11 +227,10 @@ class BrdfTable:
         return self._interp(self.values.reshape(self.n_cells, -1), coords)
 
     def confidence_at(self, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
-        """Interpolated confidence ``(N,)`` in [0, 1]; all ones when the table has none."""
-        coords = self.coords(wi, wo)
+        """Interpolated confidence ``(N,)`` in [0, 1] (0 below the horizon); ones without a confidence grid."""
         if self.confidence is None:
-            return np.ones(len(coords), dtype=np.float32)
-        return self._interp(self.confidence.reshape(-1, 1), coords)[:, 0]
+            return np.ones(len(_direction_pairs(wi, wo)[0]), dtype=np.float32)
+        return self._eval_grid(self.confidence.reshape(-1, 1), wi, wo)[:, 0]
 
     def _interp(self, flat_values: np.ndarray, coords: np.ndarray) -> np.ndarray:
         coords = np.ascontiguousarray(np.atleast_2d(coords), dtype=np.float64)

@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit, prange
 
 TWO_PI = 2.0 * np.pi
+_FAST = {"contract", "arcp", "reassoc", "nsz", "afn"}
 # Fast-math without "nnan"/"ninf": NaN inputs still clamp to valid indices.
 _FAST = {"contract", "arcp", "reassoc", "nsz", "afn"}
 
@@ -143,20 +144,19 @@ def interp4(coords, nodes, starts, sizes, periods, inv_steps, values, out):
 
 # Cephes atan (S. L. Moshier, "Methods and Programs for Mathematical Functions",
 # 1989): range reduction to |t| <= tan(pi/8) and a rational approximation, relative
-# error ~1e-16. About 30% faster than the libm call here, and atan2(sin, cos) is
-# more accurate than arccos near the pole.
+# error ~1e-16. Written without branches (selects only) so LLVM vectorises the
+# coordinate loops below: ~4x faster than calling libm's atan2 per query here.
 _TAN_3PI_8 = 2.41421356237309504880
 _MOREBITS = 6.123233995736765886130e-17
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
 def _atan_nonneg(x):
-    if x > _TAN_3PI_8:
-        y0, t, extra = 0.5 * np.pi, -1.0 / x, _MOREBITS
-    elif x > 0.66:
-        y0, t, extra = 0.25 * np.pi, (x - 1.0) / (x + 1.0), 0.5 * _MOREBITS
-    else:
-        y0, t, extra = 0.0, x, 0.0
+    big = x > _TAN_3PI_8
+    mid = x > 0.66
+    t = -1.0 / x if big else ((x - 1.0) / (x + 1.0) if mid else x)
+    y0 = 0.5 * np.pi if big else (0.25 * np.pi if mid else 0.0)
+    extra = _MOREBITS if big else (0.5 * _MOREBITS if mid else 0.0)
     z = t * t
     p = (((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z
           - 7.500855792314704667340e1) * z - 1.228866684490136173410e2) * z - 6.485021904942025371773e1
@@ -170,123 +170,188 @@ def _atan2(y, x):
     """atan2 for finite inputs (``atan2(0, 0) = 0``), in [-pi, pi]."""
     ax = abs(x)
     ay = abs(y)
-    if ay <= ax:
-        a = _atan_nonneg(ay / ax) if ax > 0.0 else 0.0
-    else:
-        a = 0.5 * np.pi - _atan_nonneg(ax / ay)
-    if x < 0.0:
-        a = np.pi - a
+    swap = ay > ax
+    num = ax if swap else ay
+    den = ay if swap else ax
+    a = _atan_nonneg(num / den if den > 0.0 else 0.0)
+    a = 0.5 * np.pi - a if swap else a
+    a = np.pi - a if x < 0.0 else a
     return -a if y < 0.0 else a
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
 def _theta_phi(x, y, z):
     """Polar angle in [0, pi] and azimuth in [0, 2 pi) of a unit vector."""
-    theta = _atan2(np.sqrt(x * x + y * y), z)
+    theta = _atan2(np.sqrt(x * x + y * y), z)  # more accurate than arccos(z) near the pole
     phi = _atan2(y, x)
-    if phi < 0.0:
-        phi += TWO_PI
-        if phi >= TWO_PI:
-            phi = 0.0
+    phi = phi + TWO_PI if phi < 0.0 else phi
+    phi = 0.0 if phi >= TWO_PI else phi
     return theta, phi
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
 def _half_diff(ix, iy, iz, ox, oy, oz):
+    """Rusinkiewicz (theta_h, phi_h, theta_d, phi_d) of one pair; no trigonometric calls."""
     hx = ix + ox
     hy = iy + oy
     hz = iz + oz
     norm = np.sqrt(hx * hx + hy * hy + hz * hz)
-    if norm > 0.0:
-        hx /= norm
-        hy /= norm
-        hz /= norm
-    theta_h, phi_h = _theta_phi(hx, hy, hz)
-    cp = np.cos(phi_h)
-    sp = np.sin(phi_h)
+    inv = 1.0 / norm if norm > 0.0 else 0.0
+    hx *= inv
+    hy *= inv
+    hz *= inv
+    rho = np.sqrt(hx * hx + hy * hy)  # sin(theta_h)
+    cp = hx / rho if rho > 0.0 else 1.0  # cos(phi_h)
+    sp = hy / rho if rho > 0.0 else 0.0
+    theta_h = _atan2(rho, hz)
+    phi_h = _atan2(hy, hx)
+    phi_h = phi_h + TWO_PI if phi_h < 0.0 else phi_h
+    phi_h = 0.0 if phi_h >= TWO_PI else phi_h
+    # d = R_y(-theta_h) R_z(-phi_h) wi
     x1 = cp * ix + sp * iy
     y1 = -sp * ix + cp * iy
-    ct = np.cos(theta_h)
-    st = np.sin(theta_h)
-    dx = ct * x1 - st * iz
-    dz = st * x1 + ct * iz
+    dx = hz * x1 - rho * iz
+    dz = rho * x1 + hz * iz
     theta_d, phi_d = _theta_phi(dx, y1, dz)
     return theta_h, phi_h, theta_d, phi_d
 
 
-# Parameterization codes shared by the kernels below.
-INCIDENT_OUTGOING = 0
-INCIDENT_OUTGOING_ISOTROPIC = 1
-HALF_DIFFERENCE = 2
-HALF_DIFFERENCE_ISOTROPIC = 3
-KIND = {
-    "incidentOutgoing": INCIDENT_OUTGOING,
-    "incidentOutgoingIsotropic": INCIDENT_OUTGOING_ISOTROPIC,
-    "halfDifference": HALF_DIFFERENCE,
-    "halfDifferenceIsotropic": HALF_DIFFERENCE_ISOTROPIC,
-}
+# --- one fused kernel per parameterization ----------------------------------------
+# Each kernel inlines only its own coordinate map, which keeps numba's compile time
+# to a few seconds per kernel (a single kernel dispatching over all four took ~30 s).
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
-def _coords(kind, wi, wo, q):
-    """Folded coordinates of pair ``q``; the 4th is unused (0) for 3-axis parameterizations."""
-    ix, iy, iz = wi[q, 0], wi[q, 1], wi[q, 2]
-    ox, oy, oz = wo[q, 0], wo[q, 1], wo[q, 2]
-    if kind == INCIDENT_OUTGOING or kind == INCIDENT_OUTGOING_ISOTROPIC:
-        ti, pi_ = _theta_phi(ix, iy, iz)
-        to, po = _theta_phi(ox, oy, oz)
-        if kind == INCIDENT_OUTGOING:
-            return ti, pi_, to, po
-        d = po - pi_
-        if d < 0.0:
-            d += TWO_PI
-        if d > np.pi:
-            d = TWO_PI - d
-        return ti, to, d, 0.0
-    th, ph, td, pd = _half_diff(ix, iy, iz, ox, oy, oz)
-    if kind == HALF_DIFFERENCE:
-        return th, ph, td, pd
-    if pd >= np.pi:
-        pd -= np.pi
-    return th, td, pd, 0.0
+def _io(wi, wo, q):
+    ti, pi_ = _theta_phi(wi[q, 0], wi[q, 1], wi[q, 2])
+    to, po = _theta_phi(wo[q, 0], wo[q, 1], wo[q, 2])
+    return ti, pi_, to, po
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
+def _io_iso(wi, wo, q):
+    ti, pi_ = _theta_phi(wi[q, 0], wi[q, 1], wi[q, 2])
+    to, po = _theta_phi(wo[q, 0], wo[q, 1], wo[q, 2])
+    d = po - pi_
+    d = d + TWO_PI if d < 0.0 else d
+    d = TWO_PI - d if d > np.pi else d
+    return ti, to, d
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
+def _hd(wi, wo, q):
+    return _half_diff(wi[q, 0], wi[q, 1], wi[q, 2], wo[q, 0], wo[q, 1], wo[q, 2])
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
+def _hd_iso(wi, wo, q):
+    th, _, td, pd = _half_diff(wi[q, 0], wi[q, 1], wi[q, 2], wo[q, 0], wo[q, 1], wo[q, 2])
+    pd = pd - np.pi if pd >= np.pi else pd
+    return th, td, pd
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
+def _below(wi, wo, q, out):
+    """Zero ``out[q]`` and return True when either direction is at or below the horizon."""
+    if wi[q, 2] > 0.0 and wo[q, 2] > 0.0:
+        return False
+    for ch in range(out.shape[1]):
+        out[q, ch] = 0.0
+    return True
+
+
+_CHUNK = 256  # queries per task: coordinates for a chunk are computed in one vector loop
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
-def coords_kernel(kind, wi, wo, out):
-    """Folded coordinates ``out`` ``(N, ndim)`` of direction pairs ``wi``, ``wo`` ``(N, 3)``."""
-    ndim = out.shape[1]
-    for q in prange(wi.shape[0]):
-        c0, c1, c2, c3 = _coords(kind, wi, wo, q)
-        out[q, 0] = c0
-        out[q, 1] = c1
-        out[q, 2] = c2
-        if ndim == 4:
-            out[q, 3] = c3
+def eval_incident_outgoing(wi, wo, nodes, starts, sizes, periods, inv_steps, values, out):
+    n = wi.shape[0]
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        lo = chunk * _CHUNK
+        m = min(n, lo + _CHUNK) - lo
+        a, b, c, d = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+        for k in range(m):
+            a[k], b[k], c[k], d[k] = _io(wi, wo, lo + k)
+        for k in range(m):
+            if not _below(wi, wo, lo + k, out):
+                _quadrilinear(a[k], b[k], c[k], d[k], nodes, starts, sizes, periods, inv_steps,
+                              values, out, lo + k)
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
-def eval3(kind, wi, wo, nodes, starts, sizes, periods, inv_steps, values, out):
-    """Fused coordinates + trilinear lookup for the 3-axis (isotropic) parameterizations."""
-    for q in prange(wi.shape[0]):
-        if wi[q, 2] <= 0.0 or wo[q, 2] <= 0.0:
-            for ch in range(values.shape[1]):
-                out[q, ch] = 0.0
-            continue
-        c0, c1, c2, _ = _coords(kind, wi, wo, q)
-        _trilinear(c0, c1, c2, nodes, starts, sizes, periods, inv_steps, values, out, q)
+def eval_incident_outgoing_isotropic(wi, wo, nodes, starts, sizes, periods, inv_steps, values, out):
+    n = wi.shape[0]
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        lo = chunk * _CHUNK
+        m = min(n, lo + _CHUNK) - lo
+        a, b, c = np.empty(m), np.empty(m), np.empty(m)
+        for k in range(m):
+            a[k], b[k], c[k] = _io_iso(wi, wo, lo + k)
+        for k in range(m):
+            if not _below(wi, wo, lo + k, out):
+                _trilinear(a[k], b[k], c[k], nodes, starts, sizes, periods, inv_steps, values, out, lo + k)
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
-def eval4(kind, wi, wo, nodes, starts, sizes, periods, inv_steps, values, out):
-    """Fused coordinates + quadrilinear lookup for the 4-axis (anisotropic) parameterizations."""
+def eval_half_difference(wi, wo, nodes, starts, sizes, periods, inv_steps, values, out):
+    n = wi.shape[0]
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        lo = chunk * _CHUNK
+        m = min(n, lo + _CHUNK) - lo
+        a, b, c, d = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+        for k in range(m):
+            a[k], b[k], c[k], d[k] = _hd(wi, wo, lo + k)
+        for k in range(m):
+            if not _below(wi, wo, lo + k, out):
+                _quadrilinear(a[k], b[k], c[k], d[k], nodes, starts, sizes, periods, inv_steps,
+                              values, out, lo + k)
+
+
+@njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
+def eval_half_difference_isotropic(wi, wo, nodes, starts, sizes, periods, inv_steps, values, out):
+    n = wi.shape[0]
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        lo = chunk * _CHUNK
+        m = min(n, lo + _CHUNK) - lo
+        a, b, c = np.empty(m), np.empty(m), np.empty(m)
+        for k in range(m):
+            a[k], b[k], c[k] = _hd_iso(wi, wo, lo + k)
+        for k in range(m):
+            if not _below(wi, wo, lo + k, out):
+                _trilinear(a[k], b[k], c[k], nodes, starts, sizes, periods, inv_steps, values, out, lo + k)
+
+
+@njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
+def coords4(kind, wi, wo, out):
+    """Folded coordinates ``(N, 4)``; kind 0 = incidentOutgoing, 2 = halfDifference."""
     for q in prange(wi.shape[0]):
-        if wi[q, 2] <= 0.0 or wo[q, 2] <= 0.0:
-            for ch in range(values.shape[1]):
-                out[q, ch] = 0.0
-            continue
-        c0, c1, c2, c3 = _coords(kind, wi, wo, q)
-        _quadrilinear(c0, c1, c2, c3, nodes, starts, sizes, periods, inv_steps, values, out, q)
+        if kind == 0:
+            out[q, 0], out[q, 1], out[q, 2], out[q, 3] = _io(wi, wo, q)
+        else:
+            out[q, 0], out[q, 1], out[q, 2], out[q, 3] = _hd(wi, wo, q)
 
 
+@njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
+def coords3(kind, wi, wo, out):
+    """Folded coordinates ``(N, 3)``; kind 1 = incidentOutgoingIsotropic, 3 = halfDifferenceIsotropic."""
+    for q in prange(wi.shape[0]):
+        if kind == 1:
+            out[q, 0], out[q, 1], out[q, 2] = _io_iso(wi, wo, q)
+        else:
+            out[q, 0], out[q, 1], out[q, 2] = _hd_iso(wi, wo, q)
+
+
+KIND = {
+    "incidentOutgoing": 0,
+    "incidentOutgoingIsotropic": 1,
+    "halfDifference": 2,
+    "halfDifferenceIsotropic": 3,
+}
+EVAL_KERNELS = {
+    "incidentOutgoing": eval_incident_outgoing,
+    "incidentOutgoingIsotropic": eval_incident_outgoing_isotropic,
+    "halfDifference": eval_half_difference,
+    "halfDifferenceIsotropic": eval_half_difference_isotropic,
+}
+COORD_KERNELS = {3: coords3, 4: coords4}
 INTERP_KERNELS = {3: interp3, 4: interp4}
-EVAL_KERNELS = {3: eval3, 4: eval4}
