@@ -21,6 +21,16 @@ def _fsync_path(path: Path) -> None:
         os.close(fd)
 
 
+def _target_mode(path: Path) -> int:
+    """The mode the finished file gets: the old file's, else 0o666 minus the umask."""
+    try:
+        return path.stat().st_mode & 0o7777
+    except FileNotFoundError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success move it into place.
@@ -38,6 +48,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     tmp = Path(tmp_name)
     try:
         yield tmp
+        os.chmod(tmp, _target_mode(path))  # mkstemp makes 0600 files
         _fsync_path(tmp)
         os.replace(tmp, path)
         with contextlib.suppress(OSError):

@@ -64,6 +64,10 @@ def cmd_table_convert(args: argparse.Namespace) -> int:
 
     format_of(args.output)  # fail on an unknown extension before reading anything
     table = read_table(args.input)
+    if args.reciprocal:
+        table = table.reciprocal()
+        before = table.provenance.get("reciprocal", {}).get("error_before", 0.0)
+        print(f"reciprocal part taken: reciprocity error {before:.4g} -> {table.reciprocity_error():.2g}")
     write_table(table, args.output)
     print(f"wrote {args.output} ({format_of(args.output)}, {table.parameterization})")
     return EXIT_OK
@@ -98,6 +102,8 @@ def _add_table(sub) -> None:
     conv = tsub.add_parser("convert", help="convert between .exr, .binary (MERL) and .mbsdf by extension")
     conv.add_argument("input")
     conv.add_argument("output")
+    conv.add_argument("--reciprocal", action="store_true",
+                      help="store (f(wi,wo) + f(wo,wi))/2 instead of the measured, non-reciprocal values")
     conv.set_defaults(func=cmd_table_convert)
 
     ev = tsub.add_parser("eval", help="evaluate f(wi, wo) at one pair of directions")

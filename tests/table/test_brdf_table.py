@@ -183,3 +183,50 @@ def test_regular_axes_layout():
     assert np.allclose(np.degrees(axes[0].values), 5 + 10 * np.arange(9))   # cell centres
     assert np.allclose(np.degrees(axes[1].values), 45 * np.arange(8))       # periodic from 0
     assert axes[1].period == 2 * np.pi and axes[0].period is None
+
+
+def test_reciprocal_part_of_a_measured_table(mbsdf_files):
+    from usd_brdf.table.formats import read_table
+
+    measured = read_table(mbsdf_files[0])
+    assert measured.reciprocity_error() > 0.1
+    sym = measured.reciprocal()
+    assert sym.reciprocity_error() < 1e-6
+    assert np.array_equal(sym.values, sym.values.transpose(1, 0, 2, 3))
+    assert sym.provenance["reciprocal"]["exact_transpose"] is True
+    assert np.isclose(sym.provenance["reciprocal"]["error_before"], measured.reciprocity_error())
+    # The average keeps the energy: mean value over the grid is unchanged.
+    assert np.isclose(sym.values.mean(), measured.values.mean(), rtol=1e-6)
+
+
+def test_reciprocal_on_grids_without_an_exact_swap(rng):
+    def lopsided(wi, wo):
+        return np.repeat((0.1 + 0.4 * (1 - wi[:, 2]))[:, None], 3, axis=1)
+
+    table = BrdfTable.from_function(lopsided, "halfDifference", (8, 6, 8, 12))
+    table = table.replace(confidence=np.ones(table.shape, np.float32))
+    sym = table.reciprocal()
+    assert sym.provenance["reciprocal"]["exact_transpose"] is False
+    assert sym.reciprocity_error() < 0.5 * table.reciprocity_error()
+    assert sym.confidence is not None and sym.confidence.min() >= 0.0
+    assert BrdfTable.from_function(lopsided, "halfDifferenceIsotropic", (6, 6, 8)).reciprocal().provenance.get(
+        "reciprocal") is None  # reciprocal by construction
+
+
+def test_resampled_keeps_confidence():
+    base = BrdfTable.from_model(Lambert(), "incidentOutgoingIsotropic", (6, 6, 6))
+    table = base.replace(confidence=np.full(base.shape, 0.5, np.float32))
+    out = table.resampled("halfDifferenceIsotropic", (5, 5, 6))
+    assert out.confidence is not None and np.allclose(out.confidence[out.values[..., 0] > 0], 0.5)
+
+
+def test_channel_and_colour_space_rules():
+    base = BrdfTable.from_model(Lambert(), "incidentOutgoingIsotropic", (3, 3, 3))
+    with pytest.raises(TableError, match="need a named OCIO colour space"):
+        base.replace(color_space="")
+    with pytest.raises(TableError, match="channels are wavelengths"):
+        base.replace(channels=("400nm", "500nm", "600nm"))
+    with pytest.raises(TableError, match="reserved"):
+        base.replace(channels=("R", "G", "confidence"))
+    spectral = base.replace(channels=("400nm", "500nm", "600nm"), color_space="spectral")
+    assert list(spectral.wavelengths) == [400.0, 500.0, 600.0] and base.wavelengths is None

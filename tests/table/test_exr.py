@@ -186,3 +186,15 @@ def test_writes_are_atomic(wool, tmp_path):
             raise RuntimeError("interrupted")
     assert target.read_bytes() == before
     assert sorted(os.listdir(tmp_path)) == ["t.exr"]  # no stray temporary file
+
+
+def test_written_files_get_ordinary_permissions(wool, tmp_path):
+    old = os.umask(0o022)
+    try:
+        write_table(wool, tmp_path / "new.exr")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "new.exr").stat().st_mode & 0o777 == 0o644  # not mkstemp's 0600
+    os.chmod(tmp_path / "new.exr", 0o640)
+    write_table(wool, tmp_path / "new.exr")
+    assert (tmp_path / "new.exr").stat().st_mode & 0o777 == 0o640  # a replaced file keeps its mode

@@ -265,28 +265,15 @@ class BrdfTable:
         channels: tuple[str, ...] = ("R", "G", "B"),
         color_space: str = LINEAR_REC709,
         provenance: dict[str, Any] | None = None,
-        chunk: int = 1 << 18,
     ) -> "BrdfTable":
         """Tabulate ``f(wi, wo) -> (N, C)`` (1/sr, no cosine) at every node of the grid.
 
         ``axes`` is a tuple of :class:`Axis` or of node counts (then :func:`regular_axes`).
-        Nodes whose directions fall below the horizon (possible in half/difference
-        parameterizations) hold 0.
         """
         if all(isinstance(a, (int, np.integer)) for a in axes):
             axes = regular_axes(parameterization, tuple(axes))
-        p = get_parameterization(parameterization)
-        grids = np.meshgrid(*[a.values for a in axes], indexing="ij")
-        coords = np.stack([g.ravel() for g in grids], axis=-1)
-        values = np.zeros((len(coords), len(channels)), dtype=np.float32)
-        for s in range(0, len(coords), chunk):
-            wi, wo = p.directions(coords[s : s + chunk])
-            up = (wi[:, 2] > 0.0) & (wo[:, 2] > 0.0)
-            if np.any(up):
-                values[s : s + chunk][up] = np.asarray(f(wi[up], wo[up]))
-        shape = tuple(len(a) for a in axes) + (len(channels),)
-        return cls(parameterization, axes, values.reshape(shape), channels, color_space,
-                   provenance=dict(provenance or {}))
+        values = tabulate(f, parameterization, axes, len(channels))
+        return cls(parameterization, axes, values, channels, color_space, provenance=dict(provenance or {}))
 
     @classmethod
     def from_model(cls, model, parameterization: str, axes) -> "BrdfTable":
@@ -302,9 +289,52 @@ class BrdfTable:
                                       self.color_space, provenance=dict(self.provenance))
         if self.confidence is None:
             return out
-        conf = BrdfTable.from_function(lambda wi, wo: self.confidence_at(wi, wo)[:, None],
-                                       parameterization, out.axes, ("confidence",))
-        return out.replace(confidence=conf.values[..., 0])
+        conf = tabulate(lambda wi, wo: self.confidence_at(wi, wo)[:, None], parameterization, out.axes, 1)
+        return out.replace(confidence=conf[..., 0])
+
+    def reciprocal(self) -> "BrdfTable":
+        """The reciprocal part ``(f(wi, wo) + f(wo, wi)) / 2`` on the same nodes.
+
+        Measured tables are never exactly reciprocal (see :meth:`reciprocity_error`);
+        this is the explicit, recorded way to make one so. Where the incident and
+        outgoing axes are identical the swap is a transpose of the grid (exact);
+        otherwise the swapped table is looked up at the nodes. Confidence becomes the
+        lower of the two. ``halfDifferenceIsotropic`` tables are reciprocal by
+        construction and come back unchanged.
+        """
+        if self.parameterization == "halfDifferenceIsotropic":
+            return self
+        swap = self._swap_axes()
+        if swap is not None:
+            values = 0.5 * (self.values + self.values.transpose(*swap, len(swap)))
+            conf = None if self.confidence is None else np.minimum(self.confidence, self.confidence.transpose(*swap))
+        else:
+            def averaged(wi, wo):
+                return 0.5 * (self.eval(wi, wo) + self.eval(wo, wi))
+
+            def lower_confidence(wi, wo):
+                return np.minimum(self.confidence_at(wi, wo), self.confidence_at(wo, wi))[:, None]
+
+            values = tabulate(averaged, self.parameterization, self.axes, len(self.channels))
+            conf = None
+            if self.confidence is not None:
+                conf = tabulate(lower_confidence, self.parameterization, self.axes, 1)[..., 0]
+        provenance = dict(self.provenance)
+        provenance["reciprocal"] = {"method": "average of f(wi,wo) and f(wo,wi)",
+                                    "exact_transpose": swap is not None,
+                                    "error_before": self.reciprocity_error()}
+        return self.replace(values=values, confidence=conf, provenance=provenance)
+
+    def _swap_axes(self) -> tuple[int, ...] | None:
+        """The grid transpose that swaps wi and wo, when the axes allow an exact one."""
+        a = self.axes
+        if self.parameterization == "incidentOutgoingIsotropic" and a[0].values.shape == a[1].values.shape \
+                and np.array_equal(a[0].values, a[1].values):
+            return (1, 0, 2)
+        if self.parameterization == "incidentOutgoing" and a[0] == Axis("theta_i", a[2].values) \
+                and np.array_equal(a[1].values, a[3].values):
+            return (2, 3, 0, 1)
+        return None
 
     def replace(self, **changes) -> "BrdfTable":
         """A copy with some fields replaced (validated again)."""
@@ -340,6 +370,25 @@ class BrdfTable:
         b = self.eval(wo, wi).astype(np.float64)
         scale = np.sqrt(np.mean(((a + b) / 2.0) ** 2))
         return float(np.sqrt(np.mean((a - b) ** 2)) / scale) if scale > 0 else 0.0
+
+
+def tabulate(f, parameterization: str, axes: tuple[Axis, ...], n_channels: int,
+             chunk: int = 1 << 18) -> np.ndarray:
+    """``f(wi, wo) -> (N, C)`` evaluated at every grid node: float32 ``(*sizes, C)``.
+
+    Nodes whose directions fall below the horizon (possible in half/difference
+    parameterizations) hold 0.
+    """
+    p = get_parameterization(parameterization)
+    grids = np.meshgrid(*[a.values for a in axes], indexing="ij")
+    coords = np.stack([g.ravel() for g in grids], axis=-1)
+    values = np.zeros((len(coords), n_channels), dtype=np.float32)
+    for s in range(0, len(coords), chunk):
+        wi, wo = p.directions(coords[s : s + chunk])
+        up = (wi[:, 2] > 0.0) & (wo[:, 2] > 0.0)
+        if np.any(up):
+            values[s : s + chunk][up] = np.asarray(f(wi[up], wo[up]))
+    return values.reshape(*(len(a) for a in axes), n_channels)
 
 
 def wavelength_of(channel: str) -> float | None:
