@@ -8,10 +8,12 @@ The alternative a user would otherwise write: convert the directions to angles w
 numpy (:meth:`Parameterization.coords`), wrap the periodic axes and pad them with
 their first node at +period, clamp the theta axes, and call
 ``RegularGridInterpolator(method="linear")``. Both sides start from the same
-direction arrays. Prints one JSON line: both throughputs (lookups/s), their ratio,
-and the maximum relative difference of the results.
+direction arrays. The machine is shared and noisy, so the two are timed in
+alternating rounds (ours: best of ``--repeats``; scipy: one run) and the JSON line
+reports the median over rounds of each throughput and of the per-round ratio, with
+the lowest and highest ratio, and the maximum relative difference of the results.
 
-Run: ``python benchmarks/bench_table_lookup.py [--queries N] [--repeats R]``
+Run: ``python benchmarks/bench_table_lookup.py [--queries N] [--rounds K] [--repeats R]``
 """
 
 from __future__ import annotations
@@ -61,6 +63,7 @@ def scipy_lookup(table: BrdfTable):
 
 
 def best_time(fn, repeats: int) -> tuple[float, np.ndarray]:
+    """Shortest wall time of ``repeats`` calls, and the last result."""
     best, out = np.inf, None
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -72,7 +75,8 @@ def best_time(fn, repeats: int) -> tuple[float, np.ndarray]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--queries", type=int, default=1_000_000)
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
 
     table = BrdfTable.from_model(get_model("silk_lining"), "incidentOutgoing", SHAPE)
@@ -81,16 +85,24 @@ def main() -> None:
     table.eval(wi[:8], wo[:8])  # compile (or load the cached kernel) before timing
     reference = scipy_lookup(table)
 
-    t_ours, ours = best_time(lambda: table.eval(wi, wo), args.repeats)
-    t_scipy, theirs = best_time(lambda: reference(wi, wo), max(1, args.repeats // 2))
+    t_ours, t_scipy = [], []
+    for _ in range(args.rounds):
+        t, ours = best_time(lambda: table.eval(wi, wo), args.repeats)
+        t_ours.append(t)
+        t, theirs = best_time(lambda: reference(wi, wo), 1)
+        t_scipy.append(t)
+    ratios = np.array(t_scipy) / np.array(t_ours)
     rel = np.abs(ours - theirs) / np.maximum(np.abs(theirs), 1e-6)
     print(json.dumps({
         "benchmark": "table_lookup",
         "table": "incidentOutgoing " + "x".join(map(str, SHAPE)) + " RGB",
         "queries": args.queries,
-        "usd_brdf_lookups_per_s": round(args.queries / t_ours),
-        "scipy_rgi_lookups_per_s": round(args.queries / t_scipy),
-        "ratio": round(t_scipy / t_ours, 2),
+        "rounds": args.rounds,
+        "usd_brdf_lookups_per_s": round(args.queries / float(np.median(t_ours))),
+        "scipy_rgi_lookups_per_s": round(args.queries / float(np.median(t_scipy))),
+        "ratio": round(float(np.median(ratios)), 2),
+        "ratio_min": round(float(ratios.min()), 2),
+        "ratio_max": round(float(ratios.max()), 2),
         "max_rel_diff": float(rel.max()),
     }))
 

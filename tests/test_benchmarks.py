@@ -11,12 +11,14 @@ from tests.conftest import REPO
 
 def test_table_lookup_benchmark_reports_equal_results():
     out = subprocess.run(
-        [sys.executable, str(REPO / "benchmarks" / "bench_table_lookup.py"), "--queries", "20000", "--repeats", "1"],
+        [sys.executable, str(REPO / "benchmarks" / "bench_table_lookup.py"), "--queries", "20000", "--rounds", "2", "--repeats", "1"],
         capture_output=True, text=True, check=True, cwd=REPO,
     )
     lines = out.stdout.strip().splitlines()
     assert len(lines) == 1
     result = json.loads(lines[0])
-    assert set(result) >= {"usd_brdf_lookups_per_s", "scipy_rgi_lookups_per_s", "ratio", "max_rel_diff"}
+    assert set(result) >= {"usd_brdf_lookups_per_s", "scipy_rgi_lookups_per_s", "ratio", "ratio_min",
+                           "ratio_max", "max_rel_diff"}
+    assert result["ratio_min"] <= result["ratio"] <= result["ratio_max"]
     assert result["max_rel_diff"] < 1e-5
     assert result["queries"] == 20000

@@ -230,3 +230,29 @@ def test_channel_and_colour_space_rules():
         base.replace(channels=("R", "G", "confidence"))
     spectral = base.replace(channels=("400nm", "500nm", "600nm"), color_space="spectral")
     assert list(spectral.wavelengths) == [400.0, 500.0, 600.0] and base.wavelengths is None
+
+
+def test_tables_do_not_freeze_or_alias_the_callers_arrays():
+    base = BrdfTable.from_model(Lambert(), "incidentOutgoingIsotropic", (3, 3, 3))
+    mine = np.array(base.values)
+    table = base.replace(values=mine)
+    assert mine.flags.writeable  # the caller's array stays theirs
+    mine[...] = 7.0
+    assert np.all(table.values != 7.0)
+
+
+def test_non_finite_inputs_are_safe(silk_tables):
+    table = silk_tables["incidentOutgoing"]
+    nan = np.array([[np.nan, 0.0, 1.0]])
+    with pytest.raises(TableError, match="directions: non-finite"):
+        table.eval(nan, nan)  # NaN never reaches an array index
+    with pytest.raises(TableError, match="non-finite"):
+        table.eval_coords(np.array([[0.1, np.nan, 0.2, 0.3]]))
+
+
+def test_module_examples():
+    import doctest
+
+    import usd_brdf.table.brdf_table as module
+
+    assert doctest.testmod(module).failed == 0

@@ -11,8 +11,8 @@ Directions are local-frame unit vectors (normal +Z, tangent +X; see
 
 >>> from usd_brdf.models import Lambert
 >>> t = BrdfTable.from_model(Lambert(albedo=0.5), "incidentOutgoingIsotropic", (8, 8, 9))
->>> float(t.eval([[0, 0, 1]], [[0.6, 0, 0.8]])[0, 0]) * 3.14159265
-0.49999...
+>>> round(float(t.eval([[0, 0, 1]], [[0.6, 0, 0.8]])[0, 0]) * 3.141592653589793, 6)
+0.5
 """
 
 from __future__ import annotations
@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import TableError
-from ..hemisphere import directional_albedo
 from ..color.names import LINEAR_REC709
+from ..errors import TableError
 from ..frames import spherical_to_direction
+from ..hemisphere import directional_albedo
 from . import lookup
 from .parameterization import Parameterization, get_parameterization
 
@@ -38,7 +38,13 @@ _UNIFORM_RTOL = 1e-9
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a)
+    """A C-contiguous read-only array: shared as is if already read-only, else a private copy.
+
+    Copying keeps the caller's array writeable and the table immune to later writes to it.
+    """
+    if not a.flags.writeable and a.flags.c_contiguous:
+        return a
+    a = np.array(a, order="C", copy=True)
     a.flags.writeable = False
     return a
 
@@ -234,8 +240,10 @@ class BrdfTable:
 
     def _interp(self, flat_values: np.ndarray, coords: np.ndarray) -> np.ndarray:
         coords = np.ascontiguousarray(np.atleast_2d(coords), dtype=np.float64)
-        if coords.shape[1] != len(self.axes):
+        if coords.ndim != 2 or coords.shape[1] != len(self.axes):
             raise TableError(f"coordinates must be (N, {len(self.axes)}), got {coords.shape}")
+        if not np.all(np.isfinite(coords)):
+            raise TableError(f"coordinates: {int((~np.isfinite(coords)).sum())} non-finite values")
         out = np.empty((coords.shape[0], flat_values.shape[1]), dtype=np.float32)
         kernel = lookup.INTERP_KERNELS[len(self.axes)]
         kernel(coords, *self._kernel_axes, flat_values, out)
@@ -410,6 +418,8 @@ def _direction_pairs(wi, wo) -> tuple[np.ndarray, np.ndarray]:
         raise TableError(f"directions must be (N, 3) arrays, got {wi.shape} and {wo.shape}")
     if len(wi) != len(wo):
         wi, wo = np.broadcast_arrays(wi, wo)
+    if not (np.isfinite(wi).all() and np.isfinite(wo).all()):
+        raise TableError("directions: non-finite (NaN/Inf) components")
     return np.ascontiguousarray(wi), np.ascontiguousarray(wo)
 
 

@@ -1,17 +1,21 @@
 """Compiled multilinear lookup: direction pairs -> folded coordinates -> values.
 
-Two kernels, both compiled with numba and parallel over queries (``prange``):
+All kernels are numba-compiled, parallel over queries (``prange``) and cached on
+disk after the first call:
 
-* ``coords_*``: the parameterization maps of :mod:`usd_brdf.table.parameterization`
-  in scalar form, so a million direction pairs become coordinates in one pass. They
-  compute exactly what the numpy reference versions compute (tested).
-* ``interp3``/``interp4``: multilinear interpolation on a grid with explicit,
-  possibly non-uniform node coordinates. Periodic axes interpolate between the last
-  node and the first node plus the period; clamped axes hold the end values. Values
-  are float32 ``(cells, C)`` in C order of the axes; accumulation is float64.
+* ``eval_<parameterization>``: the hot path. For each chunk of 256 queries, one
+  loop computes the folded coordinates (vectorised by LLVM: the arctangent below is
+  branch-free) and a second interpolates. Pairs with either direction at or below
+  the horizon give 0.
+* ``interp3``/``interp4``: multilinear interpolation at given coordinates.
+* ``coords3``/``coords4``: the coordinate maps alone (tests compare them with the
+  numpy reference in :mod:`usd_brdf.table.parameterization`).
 
-The numpy + scipy alternative (RegularGridInterpolator on padded axes) gives the
-same numbers; ``benchmarks/bench_table_lookup.py`` measures both.
+Interpolation uses explicit, possibly non-uniform node coordinates. Periodic axes
+interpolate between the last node and the first node plus the period; clamped axes
+hold the end values. Values are float32 ``(cells, C)`` in C order of the axes;
+accumulation is float64. ``benchmarks/bench_table_lookup.py`` compares this with
+scipy's RegularGridInterpolator on the same data.
 """
 
 from __future__ import annotations
@@ -20,8 +24,8 @@ import numpy as np
 from numba import njit, prange
 
 TWO_PI = 2.0 * np.pi
-_FAST = {"contract", "arcp", "reassoc", "nsz", "afn"}
-# Fast-math without "nnan"/"ninf": NaN inputs still clamp to valid indices.
+# Fast-math without "nnan"/"ninf", so comparisons with NaN keep their IEEE meaning
+# (callers reject non-finite inputs before they get here).
 _FAST = {"contract", "arcp", "reassoc", "nsz", "afn"}
 
 
@@ -217,8 +221,10 @@ def _half_diff(ix, iy, iz, ox, oy, oz):
 
 
 # --- one fused kernel per parameterization ----------------------------------------
-# Each kernel inlines only its own coordinate map, which keeps numba's compile time
-# to a few seconds per kernel (a single kernel dispatching over all four took ~30 s).
+# Each kernel inlines only its own coordinate map: a single kernel dispatching over
+# all four parameterizations took twice as long to compile for the same speed. They
+# are written out rather than made by a factory because numba's disk cache keys
+# kernels by qualified name, so factory-made kernels never hit the cache.
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
