@@ -6,6 +6,9 @@ Exit codes (the same for every subcommand):
 0    success
 2    usage error (bad or missing arguments)
 3    bad input: a file or value that fails its contract
+4    acquire: interrupted (device silent, link lost); --resume continues
+5    acquire: the journal could not be made durable
+6    acquire: the device reported a fault a retry will not cure
 ==== =====================================================
 
 An expected error prints one line, ``usd-brdf: error: <message>``, with no
@@ -28,6 +31,9 @@ from .errors import UsdBrdfError
 EXIT_OK = 0
 EXIT_USAGE = 2
 EXIT_BAD_INPUT = 3
+EXIT_INTERRUPTED = 4   # acquire: the device stopped answering or the link went; --resume continues
+EXIT_STORAGE = 5       # acquire: the journal could not be made durable; nothing more was accepted
+EXIT_DEVICE = 6        # acquire: the device reported a fault that a retry will not cure
 
 
 # --- table -------------------------------------------------------------------------
@@ -115,6 +121,103 @@ def _add_table(sub) -> None:
     ev.set_defaults(func=cmd_table_eval)
 
 
+# --- device and acquire --------------------------------------------------------------
+
+
+def _host_port(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not port.isdigit():
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT, got {text!r}")
+    return host, int(port)
+
+
+def cmd_device_simulate(args: argparse.Namespace) -> int:
+    from .device.simulator import Defects, Link, SimulatedDevice, announce_line, serve_pty, serve_tcp
+    from .models import get_model
+
+    get_model(args.material)  # an unknown material fails before anything is served
+    truth = open(args.truth, "a", encoding="utf-8") if args.truth else None
+    device = SimulatedDevice(args.material, args.seed, Defects(args.noise, args.outlier_rate), truth)
+    link = Link(device, args.fault_rate, args.seed, args.stall, args.hangup_after)
+    try:
+        if args.listen:
+            serve_tcp(link, *args.listen, announce=announce_line)
+        else:
+            serve_pty(link, announce=announce_line)
+    except KeyboardInterrupt:
+        return EXIT_OK
+    return EXIT_OK
+
+
+def cmd_acquire(args: argparse.Namespace) -> int:
+    from .device.acquire import acquire
+    from .device.driver import DeviceError, DeviceTimeout, Reflectometer
+    from .device.journal import JournalWriteError
+    from .device.plan import load_plan
+
+    plan = load_plan(args.plan)
+    try:
+        device = Reflectometer(args.device, timeout=args.timeout)
+    except DeviceTimeout as e:
+        print(f"usd-brdf: error: {e}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    try:
+        result = acquire(device, plan, args.out, resume=args.resume, sample=args.sample,
+                         operator=args.operator, progress=_progress_bar)
+    except DeviceTimeout as e:
+        print(f"usd-brdf: interrupted: {e}; run again with --resume to continue", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except JournalWriteError as e:
+        print(f"usd-brdf: error: {e}", file=sys.stderr)
+        return EXIT_STORAGE
+    except DeviceError as e:
+        print(f"usd-brdf: device error: {e}", file=sys.stderr)
+        return EXIT_DEVICE
+    finally:
+        device.close()
+    if result.torn_bytes:
+        print(f"repaired the journal's torn tail ({result.torn_bytes} bytes)")
+    print(f"wrote {result.raw_path}: {result.samples} samples, {len(result.missing)} plan points missing "
+          f"({', '.join(sorted({why.split(':')[0] for _, why in result.missing})) or 'none'}); "
+          f"{result.stats['retries']} retries, {result.stats['rehomed']} re-homes")
+    return EXIT_OK
+
+
+def _progress_bar(total: int, done: int):
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, initial=done, unit="sample", desc="acquire", dynamic_ncols=True, file=sys.stderr)
+    return bar.update
+
+
+def _add_device(sub) -> None:
+    dev = sub.add_parser("device", help="the reflectometer simulator")
+    dsub = dev.add_subparsers(dest="device_command", required=True, metavar="COMMAND")
+    sim = dsub.add_parser("simulate", help="serve the device protocol for a ground-truth material")
+    sim.add_argument("--material", required=True, help="a model name from usd_brdf.models (e.g. silk_lining)")
+    where = sim.add_mutually_exclusive_group()
+    where.add_argument("--pty", action="store_true", help="serve on a new pseudo-terminal (default)")
+    where.add_argument("--listen", type=_host_port, metavar="127.0.0.1:PORT", help="serve on a loopback TCP port")
+    sim.add_argument("--noise", type=float, default=0.01, help="relative measurement noise (default 0.01)")
+    sim.add_argument("--outlier-rate", type=float, default=0.002)
+    sim.add_argument("--fault-rate", type=float, default=0.0, help="link faults per reply")
+    sim.add_argument("--stall", type=float, default=1.5, help="seconds a stalled reply is late (default 1.5)")
+    sim.add_argument("--hangup-after", type=int, default=None, metavar="N", help="drop the link once after N replies")
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--truth", metavar="FILE", help="append every measurement's ground truth (JSON lines)")
+    sim.set_defaults(func=cmd_device_simulate)
+
+    acq = sub.add_parser("acquire", help="run a scan plan on a reflectometer into a journal and raw.npz")
+    acq.add_argument("--device", required=True, metavar="URL", help="pyserial URL: /dev/tty..., socket://HOST:PORT")
+    acq.add_argument("--plan", required=True, help="TOML scan plan (assets/plans/)")
+    acq.add_argument("--out", required=True, metavar="DIR")
+    acq.add_argument("--resume", action="store_true", help="continue the interrupted scan in DIR")
+    acq.add_argument("--sample", help="the material sample's name (provenance)")
+    acq.add_argument("--operator", help="who ran the scan (provenance; default: the login name)")
+    acq.add_argument("--timeout", type=float, default=0.5, help="seconds to wait for each reply (default 0.5)")
+    acq.set_defaults(func=cmd_acquire)
+
+
 # --- main --------------------------------------------------------------------------
 
 
@@ -127,6 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_table(sub)
+    _add_device(sub)
     return parser
 
 

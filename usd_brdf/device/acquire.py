@@ -1,0 +1,140 @@
+"""Run a scan plan on a reflectometer: journaled, resumable, and nothing lost.
+
+For each plan point not yet in the journal: move the source (when it changes) and
+the detector, measure, check the reported positions against the commanded ones,
+append the sample to the journal (fsynced) and only then send the next command.
+A point the device cannot measure (the blind spot near retro-reflection) is
+journaled as missing with the device's reason. At the end the journal becomes a
+RawSamples ``.npz`` (atomic) with full provenance.
+"""
+
+from __future__ import annotations
+
+import datetime
+import getpass
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..frames import wrap_angle
+from ..raw import Flag, RawSamples, write_raw_npz
+from .driver import DeviceError, Measurement, Reflectometer
+from .journal import Journal
+from .plan import PlanPoint, ScanPlan
+from .protocol import ErrorCode, Reply
+
+JOURNAL = "journal.jsonl"
+RAW = "raw.npz"
+#: Reported and commanded positions further apart than this are a fault (radians).
+POSITION_TOLERANCE = math.radians(0.5)
+
+
+class PositionError(DeviceError):
+    """The device reports arm positions far from the commanded ones."""
+
+
+@dataclass
+class AcquireResult:
+    raw_path: Path
+    samples: int
+    missing: list[tuple[int, str]]
+    torn_bytes: int
+    stats: dict[str, Any]
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def _sample_record(point: PlanPoint, m: Measurement) -> dict[str, Any]:
+    return {"type": "sample", "point": point.index, "id": m.id,
+            "src": [m.theta_i, m.phi_i], "det": [m.theta_o, m.phi_o],
+            "v": list(m.values), "s": list(m.sigma), "sat": m.saturated}
+
+
+def _check_positions(device: Reflectometer, point: PlanPoint, m: Measurement) -> None:
+    for name, got, want in (("theta_i", m.theta_i, point.theta_i), ("phi_i", m.phi_i, point.phi_i),
+                            ("theta_o", m.theta_o, point.theta_o), ("phi_o", m.phi_o, point.phi_o)):
+        if abs(got - want) > POSITION_TOLERANCE:
+            raise PositionError(device.url, "MEAS", Reply(0, False, code=0, name="POSITION",
+                                message=f"point {point.index}: {name} reported {math.degrees(got):.3f} deg, "
+                                        f"commanded {math.degrees(want):.3f} deg"))
+
+
+def run_scan(device: Reflectometer, plan: ScanPlan, journal: Journal,
+             progress: Callable[[int], None] = lambda n: None) -> None:
+    """Measure every plan point not yet in ``journal``."""
+    done = journal.done()
+    source = None
+    for point in plan.points:
+        if point.index in done:
+            continue
+        if source != (point.theta_i, point.phi_i):
+            device.move_source(point.theta_i, point.phi_i)
+            source = (point.theta_i, point.phi_i)
+        device.move_detector(point.theta_o, point.phi_o)
+        try:
+            m = device.measure()
+        except DeviceError as e:
+            if e.code != ErrorCode.BLIND_SPOT:
+                raise
+            journal.append({"type": "missing", "point": point.index, "reason": f"{e.name}: {e.reply.message}"})
+        else:
+            _check_positions(device, point, m)
+            journal.append(_sample_record(point, m))
+        progress(1)
+
+
+def journal_to_raw(plan: ScanPlan, journal: Journal, provenance: dict[str, Any],
+                   channels: tuple[str, ...]) -> tuple[RawSamples, list[tuple[int, str]]]:
+    """The journal's samples as RawSamples (ids = plan point indices), and the missing points."""
+    samples = sorted((r for r in journal.records if r["type"] == "sample"), key=lambda r: r["point"])
+    missing = sorted((r["point"], r["reason"]) for r in journal.records if r["type"] == "missing")
+    n = len(samples)
+    arr = lambda key, k: np.array([r[key][k] for r in samples], dtype=np.float64)  # noqa: E731
+    values = np.array([r["v"] for r in samples], dtype=np.float64).reshape(n, len(channels))
+    sigma = np.array([r["s"] for r in samples], dtype=np.float64).reshape(n, len(channels))
+    flags = np.array([int(Flag.SATURATED) if r["sat"] else 0 for r in samples], dtype=np.uint32)
+    prov = dict(provenance, missing_points=[{"point": p, "reason": why} for p, why in missing],
+                device_measurement_ids=[r["id"] for r in samples])
+    # Arms report physical angles (jitter can give phi slightly below 0): wrap into [0, 2 pi).
+    raw = RawSamples(arr("src", 0), wrap_angle(arr("src", 1)), arr("det", 0), wrap_angle(arr("det", 1)),
+                     values, channels,
+                     sigma=sigma, ids=[r["point"] for r in samples], flags=flags, provenance=prov)
+    return raw, missing
+
+
+def acquire(device: Reflectometer, plan: ScanPlan, out_dir: str | Path, resume: bool = False,
+            sample: str | None = None, operator: str | None = None,
+            progress: Callable[[int, int], Callable[[int], None]] | None = None) -> AcquireResult:
+    """Run ``plan`` on ``device`` into ``out_dir`` (journal + raw.npz); see the module docstring."""
+    out_dir = Path(out_dir)
+    identity = device.identify()
+    torn = 0
+    if resume:
+        journal, torn = Journal.resume(out_dir / JOURNAL, plan.digest)
+    else:
+        journal = Journal.create(out_dir / JOURNAL, {
+            "plan_digest": plan.digest, "plan": plan.name, "plan_file": plan.source,
+            "device": str(identity), "started": _now(), "points": len(plan),
+            "sample": sample, "operator": operator or getpass.getuser()})
+    try:
+        device.home()
+        channels = tuple(device.status().get("channels", "R,G,B").split(","))
+        tick = progress(len(plan), len(journal.done())) if progress else (lambda n: None)
+        run_scan(device, plan, journal, tick)
+        h = journal.header
+        provenance = {
+            "material": h.get("sample") or identity.serial, "device": h["device"], "operator": h["operator"],
+            "started": h["started"], "finished": _now(), "plan": h["plan"], "plan_digest": plan.digest,
+            "plan_points": len(plan), "resumed": resume, "driver": dict(device.stats),
+        }
+        raw, missing = journal_to_raw(plan, journal, provenance, channels)
+        write_raw_npz(raw, out_dir / RAW)
+        return AcquireResult(out_dir / RAW, len(raw), missing, torn, dict(device.stats))
+    finally:
+        journal.close()

@@ -1,0 +1,134 @@
+"""Scan plans: which incident directions to light from, and along which outgoing
+azimuth planes the detector sweeps theta_o, as a real gonioreflectometer does.
+
+A plan is a TOML file (shipped defaults in ``assets/plans/``). People write them, so
+angles are degrees and every key says so::
+
+    [plan]
+    name = "quick"
+    theta_o_deg = { start = 0.0, stop = 80.0, step = 10.0 }   # the detector sweep
+
+    [[incident]]
+    theta_deg = 30.0
+    phi_deg = 0.0
+    planes_deg = [0.0, 90.0, 180.0, 270.0]                    # outgoing azimuths
+
+An ``[[incident]]`` entry may carry its own ``theta_o_deg``. :func:`load_plan`
+expands the plan into ordered points (incident, then plane, then theta_o); a
+point's index is its identity in the journal and the raw samples. The digest is the
+SHA-256 of the canonical expansion, so reformatting the file keeps it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import UsdBrdfError
+
+MAX_POINTS = 1_000_000
+
+
+class PlanError(UsdBrdfError):
+    """A scan plan that cannot be read or is out of range."""
+
+
+@dataclass(frozen=True)
+class PlanPoint:
+    """One commanded geometry, radians."""
+
+    index: int
+    theta_i: float
+    phi_i: float
+    theta_o: float
+    phi_o: float
+
+
+@dataclass(frozen=True)
+class ScanPlan:
+    name: str
+    points: tuple[PlanPoint, ...]
+    digest: str
+    source: str
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+
+def _sweep(path: Path, where: str, spec) -> list[float]:
+    if not isinstance(spec, dict) or set(spec) != {"start", "stop", "step"}:
+        raise PlanError(f"{path}: {where}.theta_o_deg must be {{start, stop, step}}, got {spec!r}")
+    start, stop, step = (_number(path, f"{where}.theta_o_deg.{k}", spec[k]) for k in ("start", "stop", "step"))
+    if step <= 0:
+        raise PlanError(f"{path}: {where}.theta_o_deg.step = {step} must be > 0")
+    for k, v in (("start", start), ("stop", stop)):
+        if not 0.0 <= v <= 90.0:
+            raise PlanError(f"{path}: {where}.theta_o_deg.{k} = {v} deg outside [0, 90]")
+    if stop < start:
+        raise PlanError(f"{path}: {where}.theta_o_deg.stop = {stop} is below start = {start}")
+    n = int(math.floor((stop - start) / step + 1e-9)) + 1
+    if n > MAX_POINTS:
+        raise PlanError(f"{path}: {where}.theta_o_deg has {n} steps, more than {MAX_POINTS}")
+    return [start + k * step for k in range(n)]
+
+
+def _number(path: Path, where: str, v) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise PlanError(f"{path}: {where} must be a finite number, got {v!r}")
+    return float(v)
+
+
+def _angle(path: Path, where: str, v, lo: float, hi: float) -> float:
+    x = _number(path, where, v)
+    if not lo <= x <= hi:
+        raise PlanError(f"{path}: {where} = {x} deg outside [{lo:g}, {hi:g}]")
+    return x
+
+
+def parse_plan(text: str, path: Path) -> ScanPlan:
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise PlanError(f"{path}: not valid TOML: {e}") from None
+    head = doc.get("plan")
+    if not isinstance(head, dict) or not isinstance(head.get("name"), str):
+        raise PlanError(f"{path}: needs a [plan] table with a name")
+    incidents = doc.get("incident")
+    if not isinstance(incidents, list) or not incidents:
+        raise PlanError(f"{path}: needs at least one [[incident]]")
+    geometry = []
+    for k, inc in enumerate(incidents):
+        where = f"incident[{k}]"
+        ti = _angle(path, f"{where}.theta_deg", inc.get("theta_deg"), 0.0, 90.0)
+        pi_ = _angle(path, f"{where}.phi_deg", inc.get("phi_deg", 0.0), 0.0, 360.0)
+        planes = inc.get("planes_deg")
+        if not isinstance(planes, list) or not planes:
+            raise PlanError(f"{path}: {where}.planes_deg must be a non-empty list")
+        planes = [_angle(path, f"{where}.planes_deg[{j}]", p, 0.0, 360.0) for j, p in enumerate(planes)]
+        sweep = _sweep(path, where, inc.get("theta_o_deg", head.get("theta_o_deg")))
+        for po in planes:
+            for to in sweep:
+                geometry.append((ti, pi_, to, po))
+        if len(geometry) > MAX_POINTS:
+            raise PlanError(f"{path}: more than {MAX_POINTS} points")
+    canonical = json.dumps(geometry, separators=(",", ":"))
+    digest = "sha256:" + hashlib.sha256(canonical.encode()).hexdigest()
+    points = tuple(PlanPoint(i, *(math.radians(x) for x in g)) for i, g in enumerate(geometry))
+    return ScanPlan(head["name"], points, digest, str(path))
+
+
+def load_plan(path: str | os.PathLike) -> ScanPlan:
+    """Read, validate and expand a TOML scan plan."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise PlanError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise PlanError(f"{path}: cannot read: {e}") from None
+    return parse_plan(text, path)

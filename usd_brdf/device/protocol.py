@@ -1,0 +1,113 @@
+"""The reflectometer wire protocol: framed ASCII lines with sequence numbers and CRC-32.
+
+Spec: docs/device-protocol.md. In short, every line in either direction is
+
+    <body>*<CRC>\\n
+
+where ``<CRC>`` is the CRC-32 (zlib/IEEE 802.3) of the ASCII ``<body>`` as 8
+upper-case hex digits. A command body is ``<seq> <VERB> [ARG ...]``; a reply body
+is ``<seq> OK [FIELD ...]`` or ``<seq> ERR <code> <NAME> [message]``, echoing the
+command's sequence number. Angles on the wire are degrees.
+"""
+
+from __future__ import annotations
+
+import enum
+import zlib
+from dataclasses import dataclass
+
+MAX_LINE = 512  # bytes; anything longer is garbage on the line
+
+
+class ErrorCode(enum.IntEnum):
+    """Coded error replies (``ERR <code> <NAME>``)."""
+
+    UNKNOWN_COMMAND = 10
+    BAD_ARGUMENT = 11
+    OUT_OF_RANGE = 12
+    BAD_FRAME = 13       # the device received a line with a bad CRC or framing
+    NOT_HOMED = 20       # after power-up or a reset: HOME before moving or measuring
+    BLIND_SPOT = 30      # the detector would shadow the source (near retro-reflection)
+    HARDWARE = 50        # an unrecoverable device fault
+
+
+class FrameError(ValueError):
+    """A line that is not a well-formed frame (bad CRC, bad syntax, too long)."""
+
+
+def crc32_hex(body: str) -> str:
+    return f"{zlib.crc32(body.encode('ascii')) & 0xFFFFFFFF:08X}"
+
+
+def frame(body: str) -> bytes:
+    """``body`` framed as ``body*CRC\\n`` bytes."""
+    return f"{body}*{crc32_hex(body)}\n".encode("ascii")
+
+
+def unframe(line: bytes) -> str:
+    """The body of a framed line; raises :class:`FrameError` when the frame is bad."""
+    if len(line) > MAX_LINE:
+        raise FrameError(f"line of {len(line)} bytes exceeds {MAX_LINE}")
+    try:
+        text = line.decode("ascii").rstrip("\r\n")
+    except UnicodeDecodeError:
+        raise FrameError("non-ASCII bytes in line") from None
+    body, star, crc = text.rpartition("*")
+    if not star:
+        raise FrameError(f"no CRC in {text[:40]!r}")
+    if crc != crc32_hex(body):
+        raise FrameError(f"CRC mismatch in {text[:40]!r}: expected {crc32_hex(body)}, found {crc!r}")
+    return body
+
+
+@dataclass(frozen=True)
+class Command:
+    seq: int
+    verb: str
+    args: tuple[str, ...] = ()
+
+    def encode(self) -> bytes:
+        return frame(" ".join((str(self.seq), self.verb, *self.args)))
+
+    @classmethod
+    def parse(cls, body: str) -> "Command":
+        parts = body.split()
+        if len(parts) < 2 or not parts[0].isdigit():
+            raise FrameError(f"command body {body[:40]!r} is not '<seq> <VERB> ...'")
+        return cls(int(parts[0]), parts[1].upper(), tuple(parts[2:]))
+
+
+@dataclass(frozen=True)
+class Reply:
+    seq: int
+    ok: bool
+    fields: tuple[str, ...] = ()
+    code: int = 0
+    name: str = ""
+    message: str = ""
+
+    def encode(self) -> bytes:
+        if self.ok:
+            return frame(" ".join((str(self.seq), "OK", *self.fields)))
+        return frame(" ".join(x for x in (str(self.seq), "ERR", str(self.code), self.name, self.message) if x))
+
+    @classmethod
+    def parse(cls, body: str) -> "Reply":
+        parts = body.split(" ")
+        if len(parts) < 2 or not parts[0].isdigit() or parts[1] not in ("OK", "ERR"):
+            raise FrameError(f"reply body {body[:40]!r} is not '<seq> OK|ERR ...'")
+        seq = int(parts[0])
+        if parts[1] == "OK":
+            return cls(seq, True, tuple(p for p in parts[2:] if p))
+        if len(parts) < 4 or not parts[2].isdigit():
+            raise FrameError(f"error reply {body[:40]!r} is not '<seq> ERR <code> <NAME> ...'")
+        return cls(seq, False, code=int(parts[2]), name=parts[3], message=" ".join(parts[4:]))
+
+    @classmethod
+    def error(cls, seq: int, code: ErrorCode, message: str = "") -> "Reply":
+        return cls(seq, False, code=int(code), name=code.name, message=message)
+
+
+def fmt_float(x: float) -> str:
+    """A float as the shortest text that parses back to the same double."""
+    return repr(float(x))
