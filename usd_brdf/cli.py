@@ -138,7 +138,7 @@ def cmd_device_simulate(args: argparse.Namespace) -> int:
     get_model(args.material)  # an unknown material fails before anything is served
     truth = open(args.truth, "a", encoding="utf-8") if args.truth else None
     device = SimulatedDevice(args.material, args.seed, Defects(args.noise, args.outlier_rate), truth)
-    link = Link(device, args.fault_rate, args.seed, args.stall, args.hangup_after)
+    link = Link(device, args.fault_rate, args.seed, args.stall, args.hangup_after, args.reset_after)
     try:
         if args.listen:
             serve_tcp(link, *args.listen, announce=announce_line)
@@ -203,6 +203,7 @@ def _add_device(sub) -> None:
     sim.add_argument("--fault-rate", type=float, default=0.0, help="link faults per reply")
     sim.add_argument("--stall", type=float, default=1.5, help="seconds a stalled reply is late (default 1.5)")
     sim.add_argument("--hangup-after", type=int, default=None, metavar="N", help="drop the link once after N replies")
+    sim.add_argument("--reset-after", type=int, default=None, metavar="N", help="reset the device once after N replies")
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--truth", metavar="FILE", help="append every measurement's ground truth (JSON lines)")
     sim.set_defaults(func=cmd_device_simulate)

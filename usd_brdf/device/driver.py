@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import serial
 
 from ..errors import UsdBrdfError
-from .protocol import MAX_LINE, Command, ErrorCode, FrameError, Reply, unframe
+from .protocol import MAX_LINE, Command, ErrorCode, FrameError, Reply, fmt_angle, unframe
 
 log = logging.getLogger("usd_brdf.device")
 
@@ -276,4 +276,4 @@ class Reflectometer:
 
 
 def _deg(theta: float, phi: float) -> tuple[str, str]:
-    return repr(math.degrees(theta)), repr(math.degrees(phi))
+    return fmt_angle(math.degrees(theta)), fmt_angle(math.degrees(phi))

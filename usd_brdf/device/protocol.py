@@ -111,3 +111,10 @@ class Reply:
 def fmt_float(x: float) -> str:
     """A float as the shortest text that parses back to the same double."""
     return repr(float(x))
+
+
+def fmt_angle(degrees: float) -> str:
+    """An angle in degrees at the wire's resolution of 1e-6 deg: ``30.0``, ``12.345678``."""
+    text = f"{degrees:.6f}".rstrip("0")
+    text = text + "0" if text.endswith(".") else text
+    return "0.0" if text in ("-0.0", "0.0") else text

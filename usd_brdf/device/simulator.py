@@ -206,6 +206,7 @@ class Link:
     seed: int = 0
     stall_s: float = 1.5
     hangup_after: int | None = None
+    reset_after: int | None = None
     replies: int = 0
 
     def __post_init__(self):
@@ -215,6 +216,8 @@ class Link:
         """Bytes to send back for one received line, and a delay before sending them."""
         self.replies += 1
         fault = FAULTS[self.rng.integers(len(FAULTS))] if self.rng.random() < self.fault_rate else None
+        if self.reset_after is not None and self.replies >= self.reset_after:
+            self.reset_after, fault = None, "reset"  # once
         try:
             cmd = Command.parse(unframe(line))
         except FrameError:
