@@ -22,3 +22,15 @@ def test_table_lookup_benchmark_reports_equal_results():
     assert result["ratio_min"] <= result["ratio"] <= result["ratio_max"]
     assert result["max_rel_diff"] < 1e-5
     assert result["queries"] == 20000
+
+
+def test_acquire_benchmark_reports_its_shares():
+    out = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "bench_acquire.py"), "--points", "300"],
+        capture_output=True, text=True, check=True, cwd=REPO, timeout=300,
+    )
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert result["points"] >= 300 and result["samples_stored"] > 0.9 * result["points"]
+    shares = result["share_waiting_for_device"] + result["share_journal_fsync"] + result["share_driver"]
+    assert abs(shares - 1.0) < 0.01
+    assert result["retries"] == 0

@@ -167,6 +167,9 @@ def cmd_acquire(args: argparse.Namespace) -> int:
     except DeviceTimeout as e:
         print(f"usd-brdf: interrupted: {e}; run again with --resume to continue", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except KeyboardInterrupt:
+        print("usd-brdf: interrupted by the user; run again with --resume to continue", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except JournalWriteError as e:
         print(f"usd-brdf: error: {e}", file=sys.stderr)
         return EXIT_STORAGE
@@ -177,7 +180,7 @@ def cmd_acquire(args: argparse.Namespace) -> int:
         device.close()
     if result.torn_bytes:
         print(f"repaired the journal's torn tail ({result.torn_bytes} bytes)")
-    print(f"wrote {result.raw_path}: {result.samples} samples, {len(result.missing)} plan points missing "
+    print(f"wrote {result.raw_path}: {result.samples} samples, {len(result.missing)} plan point(s) missing "
           f"({', '.join(sorted({why.split(':')[0] for _, why in result.missing})) or 'none'}); "
           f"{result.stats['retries']} retries, {result.stats['rehomed']} re-homes")
     return EXIT_OK

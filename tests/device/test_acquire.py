@@ -253,3 +253,16 @@ def test_saturation_is_flagged(tmp_path):
     reply = dev.handle(Command(4, "MEAS"))
     assert "sat=1" in reply.fields
     assert int(Flag.SATURATED) & Flag.excluded()
+
+
+def test_resume_on_another_device_is_refused(simulator, tmp_path):
+    plan = write_plan(tmp_path / "p.toml", 2, 4, 10.0)
+    out = tmp_path / "o"
+    first = simulator()
+    assert acquire(first.url, plan, out).returncode == EXIT_OK
+    other = Simulator(tmp_path, "--seed", "99")  # a different instrument (serial sim-...-99)
+    try:
+        again = acquire(other.url, plan, out, "--resume")
+    finally:
+        other.stop()
+    assert again.returncode == 3 and "the device now attached is" in again.stderr

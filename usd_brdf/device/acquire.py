@@ -23,7 +23,7 @@ import numpy as np
 from ..frames import wrap_angle
 from ..raw import Flag, RawSamples, write_raw_npz
 from .driver import DeviceError, Measurement, Reflectometer
-from .journal import Journal
+from .journal import Journal, JournalError
 from .plan import PlanPoint, ScanPlan
 from .protocol import ErrorCode, Reply
 
@@ -117,6 +117,10 @@ def acquire(device: Reflectometer, plan: ScanPlan, out_dir: str | Path, resume: 
     torn = 0
     if resume:
         journal, torn = Journal.resume(out_dir / JOURNAL, plan.digest)
+        if journal.header.get("device") != str(identity):
+            journal.close()
+            raise JournalError(f"{out_dir / JOURNAL}: scan was recorded on {journal.header.get('device')!r}, "
+                               f"the device now attached is {str(identity)!r}")
     else:
         journal = Journal.create(out_dir / JOURNAL, {
             "plan_digest": plan.digest, "plan": plan.name, "plan_file": plan.source,
@@ -135,6 +139,7 @@ def acquire(device: Reflectometer, plan: ScanPlan, out_dir: str | Path, resume: 
         }
         raw, missing = journal_to_raw(plan, journal, provenance, channels)
         write_raw_npz(raw, out_dir / RAW)
-        return AcquireResult(out_dir / RAW, len(raw), missing, torn, dict(device.stats))
+        return AcquireResult(out_dir / RAW, len(raw), missing, torn,
+                             dict(device.stats, journal_write_s=journal.write_s))
     finally:
         journal.close()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 import zlib
 from pathlib import Path
 from typing import Any
@@ -54,6 +55,7 @@ class Journal:
         self.header = header
         self.records = records
         self.failed: str | None = None
+        self.write_s = 0.0  # wall time spent appending and fsyncing
         self._f = open(path, "ab")
 
     @classmethod
@@ -106,10 +108,12 @@ class Journal:
     def _append(self, record: dict[str, Any]) -> None:
         if self.failed:
             raise JournalWriteError(f"{self.path}: journal failed earlier ({self.failed}); no record accepted")
+        t0 = time.perf_counter()
         try:
             self._f.write(_line(record))
             self._f.flush()
             os.fsync(self._f.fileno())
+            self.write_s += time.perf_counter() - t0
         except OSError as e:
             self.failed = str(e)
             raise JournalWriteError(f"{self.path}: cannot make the journal durable: {e}") from None

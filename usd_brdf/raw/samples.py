@@ -144,8 +144,11 @@ def read_raw_npz(path: str | os.PathLike) -> RawSamples:
             raise RawError(f"{path}: missing arrays {missing}")
         meta = _read_meta(path, npz["metadata"])
         _check_shapes(path, npz)
-        fields = {k: npz[k] for k in (*ANGLES, "values", "ids", "flags")}
-        sigma = npz["sigma"] if "sigma" in npz.files else None
+        try:
+            fields = {k: npz[k] for k in (*ANGLES, "values", "ids", "flags")}
+            sigma = npz["sigma"] if "sigma" in npz.files else None
+        except ValueError as e:  # object arrays need pickle, which is never allowed
+            raise RawError(f"{path}: an array cannot be read without pickle: {e}") from None
     try:
         return RawSamples(**fields, sigma=sigma, channels=tuple(meta["channels"]),
                           color_space=meta["colorSpace"], provenance=meta["provenance"])
