@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 import warnings
 from collections.abc import Sequence
@@ -156,6 +157,12 @@ def cmd_acquire(args: argparse.Namespace) -> int:
     from .device.plan import load_plan
 
     plan = load_plan(args.plan)
+    if args.log:
+        handler = logging.FileHandler(args.log)
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+        device_log = logging.getLogger("usd_brdf.device")
+        device_log.addHandler(handler)
+        device_log.setLevel(logging.DEBUG)
     try:
         device = Reflectometer(args.device, timeout=args.timeout)
     except DeviceTimeout as e:
@@ -219,6 +226,7 @@ def _add_device(sub) -> None:
     acq.add_argument("--sample", help="the material sample's name (provenance)")
     acq.add_argument("--operator", help="who ran the scan (provenance; default: the login name)")
     acq.add_argument("--timeout", type=float, default=0.5, help="seconds to wait for each reply (default 0.5)")
+    acq.add_argument("--log", metavar="FILE", help="write every line sent to and read from the device to FILE")
     acq.set_defaults(func=cmd_acquire)
 
 

@@ -100,8 +100,10 @@ def assert_complete(plan_path: Path, out: Path):
 def test_uninterrupted_scan(simulator, tmp_path):
     sim = simulator()
     plan = write_plan(tmp_path / "p.toml", 3, 8, 10.0)
-    done = acquire(sim.url, plan, tmp_path / "a")
+    done = acquire(sim.url, plan, tmp_path / "a", "--log", str(tmp_path / "device.log"))
     assert done.returncode == EXIT_OK, done.stderr
+    log = (tmp_path / "device.log").read_text()
+    assert "<< b'" in log and ">> b'" in log and " MEAS*" in log  # both directions of every exchange
     raw, p = assert_complete(plan, tmp_path / "a")
     assert raw.provenance["plan_digest"] == p.digest and raw.provenance["device"].startswith("usd_brdf SIM-GONIO-1")
     assert raw.provenance["missing_points"], "the blind spot near retro-reflection is reported"
@@ -169,16 +171,18 @@ def test_device_reset_mid_scan_re_homes_without_stale_positions(simulator, tmp_p
 
 
 def test_link_loss_is_resumable(simulator, tmp_path):
-    sim = simulator("--hangup-after", "150")
+    sim = simulator("--hangup-after", "150")  # the link goes for good: the simulator exits
     plan = write_plan(tmp_path / "p.toml", 3, 8, 10.0)
     out = tmp_path / "l"
     lost = acquire(sim.url, plan, out)
     assert lost.returncode == EXIT_INTERRUPTED, lost.stderr
-    assert "--resume" in lost.stderr and not (out / RAW).exists()
+    assert "--resume" in lost.stderr and "the link is lost" in lost.stderr and not (out / RAW).exists()
+    assert sim.proc.wait(10) == 0
     j, torn = Journal.resume(out / JOURNAL, load_plan(plan).digest)  # intact
     j.close()
     assert torn == 0 and len(j.records) > 10
-    done = acquire(sim.url, plan, out, "--resume")
+    back = simulator()  # the same instrument plugged in again (same serial), on a new port
+    done = acquire(back.url, plan, out, "--resume")
     assert done.returncode == EXIT_OK, done.stderr
     assert_complete(plan, out)
 

@@ -151,3 +151,35 @@ def test_framing_round_trip_and_rejection():
     r = Reply.parse(unframe(Reply.error(5, ErrorCode.NOT_HOMED, "HOME_first").encode()))
     assert (r.seq, r.ok, r.code, r.name, r.message) == (5, False, 20, "NOT_HOMED", "HOME_first")
     assert serial.__version__  # pyserial is the transport
+
+
+def test_a_lost_link_is_reopened_and_the_command_resent():
+    class HangsUpOnce(TranscriptTransport):
+        reopened = 0
+
+        def query(self, data, read=True):
+            if not self.reopened:
+                raise DeviceTimeout("transcript://: link lost while reading: socket disconnected")
+            return super().query(data, read)
+
+        def reopen(self):
+            self.reopened += 1
+
+    t = HangsUpOnce([("IDN", [ok("v", "m", "s", "f")])])
+    dev = Reflectometer("transcript://", timeout=0.05, backoff=0.0, transport=t)
+    assert dev.identify().vendor == "v"
+    assert dev.stats["reconnects"] == 1 and t.reopened == 1
+    t.assert_done()
+
+
+def test_a_link_that_will_not_come_back():
+    class Gone(TranscriptTransport):
+        def query(self, data, read=True):
+            raise DeviceTimeout("transcript://: link lost while writing")
+
+        def reopen(self):
+            raise DeviceTimeout("transcript://: cannot open the device")
+
+    dev = Reflectometer("transcript://", timeout=0.05, backoff=0.0, retries=2, transport=Gone([]))
+    with pytest.raises(DeviceTimeout, match="the link is lost"):
+        dev.home()

@@ -43,6 +43,9 @@ class TranscriptTransport:
     def close(self) -> None:
         pass
 
+    def reopen(self) -> None:
+        pass
+
     def assert_done(self) -> None:
         assert self.used == len(self.pairs), f"{len(self.pairs) - self.used} transcript pairs unused"
 

@@ -53,10 +53,24 @@ class SerialTransport:
 
     def __init__(self, url: str, timeout: float = 0.5):
         self.url = url
+        self.timeout = timeout
+        self.port = self._open()
+
+    def _open(self):
         try:
-            self.port = serial.serial_for_url(url, timeout=timeout, write_timeout=timeout, baudrate=115200)
+            return serial.serial_for_url(self.url, timeout=self.timeout, write_timeout=self.timeout,
+                                         baudrate=115200)
         except (serial.SerialException, ValueError, OSError) as e:
-            raise DeviceTimeout(f"{url}: cannot open the device: {e}") from None
+            raise DeviceTimeout(f"{self.url}: cannot open the device: {e}") from None
+
+    def reopen(self) -> None:
+        """Close and open the port again (after a hang-up); raises DeviceTimeout if it will not open."""
+        try:
+            self.port.close()
+        except (serial.SerialException, OSError):
+            pass
+        self.port = self._open()
+        log.warning("%s: reopened the link", self.url)
 
     def query(self, data: bytes, read: bool = True) -> bytes:
         """Write ``data``; return the next line read (``b""`` on timeout). Both are logged."""
@@ -152,7 +166,8 @@ class Reflectometer:
         self.transport = transport or SerialTransport(url, timeout)
         self._seq = itertools.count(1)
         self.commanded: dict[str, tuple[float, float]] = {}
-        self.stats = {"commands": 0, "retries": 0, "stale": 0, "garbage": 0, "rehomed": 0, "wait_s": 0.0}
+        self.stats = {"commands": 0, "retries": 0, "stale": 0, "garbage": 0, "rehomed": 0, "reconnects": 0,
+                      "wait_s": 0.0}
 
     def close(self) -> None:
         self.transport.close()
@@ -161,27 +176,48 @@ class Reflectometer:
 
     def _exchange(self, verb: str, *args: str) -> Reply:
         """One command, retried until a fresh, intact reply arrives."""
+        lost = None
         for attempt in range(self.retries + 1):
             seq = next(self._seq)
             self.stats["commands"] += 1
             t0 = time.perf_counter()
-            line = self.transport.query(Command(seq, verb, args).encode())
-            deadline = t0 + self.timeout
-            while True:
-                reply = self._parse(line, seq)
-                if reply is not None and not (not reply.ok and reply.code == ErrorCode.BAD_FRAME):
-                    self.stats["wait_s"] += time.perf_counter() - t0
-                    return reply
-                if reply is not None or not line or time.perf_counter() > deadline:
-                    break  # the device saw a corrupted command, or nothing came in time
-                line = self.transport.read_line()
+            try:
+                reply = self._attempt(seq, verb, args)
+            except DeviceTimeout as e:  # the link itself went (hang-up, unplugged adapter)
+                reply, lost = None, e
             self.stats["wait_s"] += time.perf_counter() - t0
+            if reply is not None:
+                return reply
             self.stats["retries"] += 1
             log.info("%s: %s attempt %d got no valid reply; retrying", self.url, verb, attempt + 1)
             time.sleep(self.backoff * (2 ** attempt))
-            self.transport.discard_input()
-        raise DeviceTimeout(f"{self.url}: no valid reply to {verb} after {self.retries + 1} attempts "
-                            f"(timeout {self.timeout} s each)")
+            if lost is not None:
+                lost = self._reconnect()
+            else:
+                self.transport.discard_input()
+        why = f"the link is lost ({lost})" if lost is not None else f"timeout {self.timeout} s each"
+        raise DeviceTimeout(f"{self.url}: no valid reply to {verb} after {self.retries + 1} attempts ({why})")
+
+    def _attempt(self, seq: int, verb: str, args: tuple[str, ...]) -> Reply | None:
+        """Send once; the fresh, intact reply, or None after a timeout or a BAD_FRAME answer."""
+        t0 = time.perf_counter()
+        line = self.transport.query(Command(seq, verb, args).encode())
+        while True:
+            reply = self._parse(line, seq)
+            if reply is not None:
+                return None if (not reply.ok and reply.code == ErrorCode.BAD_FRAME) else reply
+            if not line or time.perf_counter() > t0 + self.timeout:
+                return None
+            line = self.transport.read_line()
+
+    def _reconnect(self) -> DeviceTimeout | None:
+        """Reopen the transport after a lost link; the error if it will not open yet."""
+        try:
+            self.transport.reopen()
+        except DeviceTimeout as e:
+            return e
+        self.stats["reconnects"] += 1
+        return None
 
     def _parse(self, line: bytes, seq: int) -> Reply | None:
         """The reply to ``seq`` in ``line``, or None for garbage, partial or stale lines."""

@@ -194,7 +194,7 @@ class SimulatedDevice:
 # --- the link: faults and the server loop ------------------------------------------
 
 
-FAULTS = ("drop", "truncate", "corrupt", "stall", "reset", "garble_command")
+FAULTS = ("drop", "truncate", "corrupt", "stall", "reset", "garble_command", "hangup")
 
 
 @dataclass
@@ -205,9 +205,11 @@ class Link:
     fault_rate: float = 0.0
     seed: int = 0
     stall_s: float = 1.5
-    hangup_after: int | None = None
+    hangup_after: int | None = None   # the link is lost for good (the process exits) after N replies
     reset_after: int | None = None
+    can_hang_up: bool = False         # TCP only: a pty cannot be unplugged and plugged in again
     replies: int = 0
+    hang_up_now: bool = False
 
     def __post_init__(self):
         self.rng = np.random.default_rng([self.seed, 0xFA17])
@@ -222,6 +224,11 @@ class Link:
             cmd = Command.parse(unframe(line))
         except FrameError:
             return Reply.error(0, ErrorCode.BAD_FRAME, "bad_frame").encode(), 0.0
+        if fault == "hangup":
+            if self.can_hang_up:
+                self.hang_up_now = True
+                return b"", 0.0
+            fault = None
         if fault == "garble_command":
             return Reply.error(cmd.seq, ErrorCode.BAD_FRAME, "bad_frame").encode(), 0.0
         if fault == "reset":
@@ -239,9 +246,13 @@ class Link:
             return out, self.stall_s
         return out, 0.0
 
+    def link_lost_for_good(self) -> bool:
+        return self.hangup_after is not None and self.replies >= self.hangup_after
+
     def should_hang_up(self) -> bool:
-        if self.hangup_after is not None and self.replies >= self.hangup_after:
-            self.hangup_after = None  # once
+        """True once per hang-up: a random one, or the final ``hangup_after`` one."""
+        if self.hang_up_now or self.link_lost_for_good():
+            self.hang_up_now = False
             return True
         return False
 
@@ -284,7 +295,12 @@ def serve_pty(link: Link, announce=print) -> None:
 
 
 def serve_tcp(link: Link, host: str, port: int, announce=print) -> None:
-    """Serve on a loopback TCP port, one client at a time; announce the pyserial URL first."""
+    """Serve on a loopback TCP port, one client at a time; announce the pyserial URL first.
+
+    A random hang-up closes the connection and the next client is accepted; after
+    ``hangup_after`` replies the link is lost for good and the function returns.
+    """
+    link.can_hang_up = True
     if host not in ("127.0.0.1", "localhost", "::1"):
         raise ValueError(f"the simulator serves loopback only, not {host}")
     srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -297,6 +313,9 @@ def serve_tcp(link: Link, host: str, port: int, announce=print) -> None:
         conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         with conn:
             _pump(conn.fileno(), conn.sendall, link, lambda c=conn: c.shutdown(socket.SHUT_RDWR))
+        if link.link_lost_for_good():
+            srv.close()
+            return
 
 
 def announce_line(text: str) -> None:
