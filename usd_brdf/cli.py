@@ -152,7 +152,7 @@ def cmd_device_simulate(args: argparse.Namespace) -> int:
 
 def cmd_acquire(args: argparse.Namespace) -> int:
     from .device.acquire import acquire
-    from .device.driver import DeviceError, DeviceTimeout, Reflectometer
+    from .device.driver import DeviceError, DeviceTimeout, Reflectometer, SettingError
     from .device.journal import JournalWriteError
     from .device.plan import load_plan
 
@@ -180,6 +180,9 @@ def cmd_acquire(args: argparse.Namespace) -> int:
     except JournalWriteError as e:
         print(f"usd-brdf: error: {e}", file=sys.stderr)
         return EXIT_STORAGE
+    except SettingError as e:
+        print(f"usd-brdf: error: {args.plan}: [device] {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except DeviceError as e:
         print(f"usd-brdf: device error: {e}", file=sys.stderr)
         return EXIT_DEVICE

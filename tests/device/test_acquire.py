@@ -109,6 +109,20 @@ def test_uninterrupted_scan(simulator, tmp_path):
     assert raw.provenance["missing_points"], "the blind spot near retro-reflection is reported"
     assert all(m["reason"].startswith("BLIND_SPOT") for m in raw.provenance["missing_points"])
     assert np.all((raw.phi_o >= 0) & (raw.phi_o < 2 * np.pi))
+    truth = sim.records()
+    assert all("f_true" in t and "outlier" in t for t in truth.values())
+
+
+def test_plan_settings_are_validated_before_the_scan(simulator, tmp_path):
+    sim = simulator()
+    plan = write_plan(tmp_path / "p.toml", 1, 2, 40.0)
+    plan.write_text(plan.read_text() + "\n[device]\nintegration_ms = 0\n")
+    bad = acquire(sim.url, plan, tmp_path / "b")
+    assert bad.returncode == 3 and "[device] 0 outside [1, 10000]" in bad.stderr
+    good = write_plan(tmp_path / "q.toml", 1, 2, 40.0)
+    good.write_text(good.read_text() + "\n[device]\nintegration_ms = 250\n")
+    assert acquire(sim.url, good, tmp_path / "g").returncode == EXIT_OK
+    assert read_raw_npz(tmp_path / "g" / RAW).provenance["device_settings"] == {"integration_ms": 250}
 
 
 def test_fifty_kills_then_resume_equal_an_uninterrupted_run(simulator, tmp_path):

@@ -66,3 +66,12 @@ def test_bad_plans(text, match, tmp_path):
 def test_missing_plan_file(tmp_path):
     with pytest.raises(PlanError, match="no such file"):
         load_plan(tmp_path / "none.toml")
+
+
+def test_device_settings_are_part_of_the_plan(tmp_path):
+    base = parse_plan(GOOD, tmp_path / "a.toml")
+    with_settings = parse_plan(GOOD + "\n[device]\nintegration_ms = 200\n", tmp_path / "b.toml")
+    assert with_settings.settings == (("integration_ms", 200),) and base.settings == ()
+    assert with_settings.digest != base.digest
+    with pytest.raises(PlanError, match="must be integers"):
+        parse_plan(GOOD + "\n[device]\nintegration_ms = 'long'\n", tmp_path / "c.toml")

@@ -128,6 +128,8 @@ def acquire(device: Reflectometer, plan: ScanPlan, out_dir: str | Path, resume: 
             "sample": sample, "operator": operator or getpass.getuser()})
     try:
         device.home()
+        for name, value in plan.settings:
+            device.set(name, value)
         channels = tuple(device.status().get("channels", "R,G,B").split(","))
         tick = progress(len(plan), len(journal.done())) if progress else (lambda n: None)
         run_scan(device, plan, journal, tick)
@@ -135,7 +137,8 @@ def acquire(device: Reflectometer, plan: ScanPlan, out_dir: str | Path, resume: 
         provenance = {
             "material": h.get("sample") or identity.serial, "device": h["device"], "operator": h["operator"],
             "started": h["started"], "finished": _now(), "plan": h["plan"], "plan_digest": plan.digest,
-            "plan_points": len(plan), "resumed": resume, "driver": dict(device.stats),
+            "plan_points": len(plan), "device_settings": dict(plan.settings), "resumed": resume,
+            "driver": dict(device.stats),
         }
         raw, missing = journal_to_raw(plan, journal, provenance, channels)
         write_raw_npz(raw, out_dir / RAW)

@@ -13,7 +13,9 @@ angles are degrees and every key says so::
     phi_deg = 0.0
     planes_deg = [0.0, 90.0, 180.0, 270.0]                    # outgoing azimuths
 
-An ``[[incident]]`` entry may carry its own ``theta_o_deg``. :func:`load_plan`
+An ``[[incident]]`` entry may carry its own ``theta_o_deg``. An optional ``[device]``
+table sets instrument settings (``integration_ms``, ``averages``); they are
+validated by the driver before the scan starts and are part of the digest. :func:`load_plan`
 expands the plan into ordered points (incident, then plane, then theta_o); a
 point's index is its identity in the journal and the raw samples. The digest is the
 SHA-256 of the canonical expansion, so reformatting the file keeps it.
@@ -55,6 +57,7 @@ class ScanPlan:
     points: tuple[PlanPoint, ...]
     digest: str
     source: str
+    settings: tuple[tuple[str, int], ...] = ()
 
     def __len__(self) -> int:
         return len(self.points)
@@ -116,10 +119,15 @@ def parse_plan(text: str, path: Path) -> ScanPlan:
                 geometry.append((ti, pi_, to, po))
         if len(geometry) > MAX_POINTS:
             raise PlanError(f"{path}: more than {MAX_POINTS} points")
-    canonical = json.dumps(geometry, separators=(",", ":"))
+    settings = doc.get("device", {})
+    if not isinstance(settings, dict) or not all(isinstance(v, int) and not isinstance(v, bool)
+                                                 for v in settings.values()):
+        raise PlanError(f"{path}: [device] settings must be integers, got {settings!r}")
+    settings = tuple(sorted(settings.items()))
+    canonical = json.dumps({"geometry": geometry, "device": settings}, separators=(",", ":"))
     digest = "sha256:" + hashlib.sha256(canonical.encode()).hexdigest()
     points = tuple(PlanPoint(i, *(math.radians(x) for x in g)) for i, g in enumerate(geometry))
-    return ScanPlan(head["name"], points, digest, str(path))
+    return ScanPlan(head["name"], points, digest, str(path), settings)
 
 
 def load_plan(path: str | os.PathLike) -> ScanPlan:

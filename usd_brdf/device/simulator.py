@@ -150,6 +150,7 @@ class SimulatedDevice:
         wo = spherical_to_direction(np.radians(det[0]), np.radians(det[1]))
         if np.degrees(np.arccos(np.clip(wi @ wo, -1, 1))) < self.defects.blind_spot_deg:
             return Reply.error(cmd.seq, ErrorCode.BLIND_SPOT, "detector_shadows_source")
+        f_true = self.model.eval(wi, wo)[0]
         values, sigma, kind, saturated = self._reading(wi, wo)
         self.n_measured += 1
         mid = self.n_measured
@@ -161,6 +162,7 @@ class SimulatedDevice:
             self.truth.write(json.dumps({
                 "id": f"{self.boot}.{mid}", "commanded": [*self.source, *self.detector],
                 "reached": [*src, *det], "v": [fmt_float(v) for v in values],
+                "f_true": [fmt_float(v) for v in f_true],
                 "outlier": kind, "saturated": saturated}) + "\n")
             self.truth.flush()
         return Reply(cmd.seq, True, fields)
