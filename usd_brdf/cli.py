@@ -122,6 +122,64 @@ def _add_table(sub) -> None:
     ev.set_defaults(func=cmd_table_eval)
 
 
+# --- raw ----------------------------------------------------------------------------
+
+
+def cmd_raw_import(args: argparse.Namespace) -> int:
+    from .raw import write_raw_npz
+    from .raw.csv_io import read_raw_csv
+    from .raw.spectral import samples_to_rgb
+
+    samples = read_raw_csv(args.file, radians=args.radians, color_space=args.colorspace, material=args.material)
+    if args.to_rgb:
+        samples = samples_to_rgb(samples, args.to_rgb)
+    write_raw_npz(samples, args.out)
+    print(f"wrote {args.out}: {len(samples)} samples, channels {', '.join(samples.channels)} ({samples.color_space})")
+    return EXIT_OK
+
+
+def cmd_raw_export(args: argparse.Namespace) -> int:
+    from .raw import read_raw_npz
+    from .raw.csv_io import write_raw_csv
+
+    samples = read_raw_npz(args.file)
+    write_raw_csv(samples, args.out, radians=args.radians)
+    print(f"wrote {args.out}: {len(samples)} samples")
+    return EXIT_OK
+
+
+def cmd_raw_info(args: argparse.Namespace) -> int:
+    from .raw import read_raw_npz
+    from .raw.summary import format_raw_summary, summarize_raw
+
+    s = summarize_raw(read_raw_npz(args.file))
+    print(json.dumps(s, indent=2) if args.json else format_raw_summary(str(args.file), s))
+    return EXIT_OK
+
+
+def _add_raw(sub) -> None:
+    raw = sub.add_parser("raw", help="import, export and inspect raw measured samples")
+    rsub = raw.add_subparsers(dest="raw_command", required=True, metavar="COMMAND")
+    imp = rsub.add_parser("import", help="CSV (theta_i, phi_i, theta_o, phi_o, channels...) to RawSamples .npz")
+    imp.add_argument("file")
+    imp.add_argument("--out", required=True)
+    imp.add_argument("--radians", action="store_true", help="angles in the CSV are radians (default degrees)")
+    imp.add_argument("--colorspace", help="OCIO colour space of R, G, B columns (default Linear Rec.709 (sRGB))")
+    imp.add_argument("--material", help="the material's name (provenance)")
+    imp.add_argument("--to-rgb", metavar="COLORSPACE",
+                     help="convert spectral columns to RGB in COLORSPACE (CIE 1931 2 deg, the space's white)")
+    imp.set_defaults(func=cmd_raw_import)
+    exp = rsub.add_parser("export", help="RawSamples .npz to CSV (degrees unless --radians)")
+    exp.add_argument("file")
+    exp.add_argument("--out", required=True)
+    exp.add_argument("--radians", action="store_true")
+    exp.set_defaults(func=cmd_raw_export)
+    info = rsub.add_parser("info", help="incident directions, planes, coverage holes, value ranges, flags")
+    info.add_argument("file")
+    info.add_argument("--json", action="store_true")
+    info.set_defaults(func=cmd_raw_info)
+
+
 # --- device and acquire --------------------------------------------------------------
 
 
@@ -245,6 +303,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_table(sub)
+    _add_raw(sub)
     _add_device(sub)
     return parser
 

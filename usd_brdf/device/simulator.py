@@ -168,7 +168,10 @@ class SimulatedDevice:
         return Reply(cmd.seq, True, fields)
 
     def _reading(self, wi, wo):
-        f = self.model.eval(wi, wo)[0]
+        return self._defects(self.model.eval(wi, wo)[0], wi[2])
+
+    def _defects(self, f, cos_i):
+        """A reading of the true ``f`` at the commanded geometry: noise, outliers, saturation."""
         rng = self._rng("meas", *self.source, *self.detector)
         noise = 1.0 + self.defects.noise * rng.standard_normal(len(f))
         values = f * np.maximum(noise, 0.0)
@@ -178,7 +181,7 @@ class SimulatedDevice:
             kind, values = "spike", values * rng.uniform(3.0, 10.0)
         elif u < self.defects.outlier_rate:
             kind, values = "dropout", values * rng.uniform(0.0, 0.1)
-        full_scale = self.defects.saturation / max(wi[2], 1e-6)
+        full_scale = self.defects.saturation / max(cos_i, 1e-6)
         saturated = bool(np.any(values > full_scale))
         values = np.minimum(values, full_scale)
         sigma = self.defects.noise * np.abs(values) + 1e-6
@@ -191,6 +194,41 @@ class SimulatedDevice:
         if self.truth is not None:
             self.truth.write(json.dumps({"event": "reset", "boot": self.boot}) + "\n")
             self.truth.flush()
+
+
+def simulate_raw(material: str, points, seed: int = 0, defects: Defects | None = None):
+    """The readings the device would return for plan ``points``, without the link.
+
+    Same defects and the same per-point random draws as :class:`SimulatedDevice`
+    (the model is evaluated in one batch). Returns ``(RawSamples, truth)`` where
+    ``truth`` holds the noiseless values and the injected outlier kind per sample;
+    blind-spot points are left out, as the device refuses them.
+    """
+    from ..raw import Flag, RawSamples
+
+    dev = SimulatedDevice(material, seed, defects or Defects())
+    geometry, reached = [], []
+    for p in points:
+        dev.source = (float(np.degrees(p.theta_i)), float(np.degrees(p.phi_i)))
+        dev.detector = (float(np.degrees(p.theta_o)), float(np.degrees(p.phi_o)))
+        geometry.append((p.index, dev.source, dev.detector))
+        reached.append((*dev._reached("source"), *dev._reached("detector")))
+    r = np.radians(np.array(reached))
+    wi = spherical_to_direction(r[:, 0], r[:, 1])
+    wo = spherical_to_direction(r[:, 2], r[:, 3])
+    keep = np.degrees(np.arccos(np.clip(np.sum(wi * wo, axis=1), -1, 1))) >= dev.defects.blind_spot_deg
+    f_true = dev.model.eval(wi, wo)
+    values, sigma, kinds, flags, ids = [], [], [], [], []
+    for k in np.flatnonzero(keep):
+        index, dev.source, dev.detector = geometry[k]
+        v, s, kind, sat = dev._defects(f_true[k], wi[k, 2])
+        values.append(v), sigma.append(s), kinds.append(kind), ids.append(index)
+        flags.append(int(Flag.SATURATED) if sat else 0)
+    r = r[keep]
+    raw = RawSamples(r[:, 0], np.mod(r[:, 1], 2 * np.pi), r[:, 2], np.mod(r[:, 3], 2 * np.pi), np.array(values),
+                     dev.model.channels, sigma=np.array(sigma), ids=ids, flags=flags,
+                     provenance={"material": material, "device": f"simulate_raw seed {seed}", "seed": seed})
+    return raw, {"f_true": f_true[keep], "outlier": kinds}
 
 
 # --- the link: faults and the server loop ------------------------------------------

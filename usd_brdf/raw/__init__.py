@@ -1,4 +1,4 @@
-"""Raw measurements: the RawSamples model and its native .npz file."""
+"""Raw measurements: the RawSamples model, its native .npz file, CSV import/export, structure."""
 
 from .samples import ANGLES, Flag, RawError, RawSamples, read_raw_npz, write_raw_npz
 

@@ -1,0 +1,1 @@
+"""Cleaning raw samples: automatic outlier detection and the non-destructive edit list."""
