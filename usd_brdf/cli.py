@@ -23,6 +23,7 @@ import logging
 import sys
 import warnings
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -157,6 +158,28 @@ def cmd_raw_info(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_clean(args: argparse.Namespace) -> int:
+    from .edit.edits import EditList, apply_edits, read_edits, write_edits
+    from .raw import Flag, read_raw_npz, write_raw_npz
+
+    samples = read_raw_npz(args.file)
+    manual = read_edits(args.edits) if args.edits else EditList()
+    edits = EditList(list(manual.operations))
+    if not args.no_auto and not edits.has_auto():
+        auto = EditList().add_auto(author=args.author)
+        edits = EditList(auto.operations + edits.operations)
+    cleaned = apply_edits(samples, edits, source=str(args.edits or "edit list"))
+    out = Path(args.out)
+    edits_path = out.with_name(out.stem + ".edits.json")
+    write_raw_npz(cleaned, out)
+    write_edits(edits, edits_path)
+    e = cleaned.provenance["edits"]
+    flagged = int(np.count_nonzero(cleaned.flags & Flag.excluded()))
+    print(f"wrote {out}: {len(cleaned)} samples, {e['auto_outliers']} automatic outliers, "
+          f"{e['manual_excluded']} excluded by hand, {flagged} not used for resampling; edits in {edits_path}")
+    return EXIT_OK
+
+
 def _add_raw(sub) -> None:
     raw = sub.add_parser("raw", help="import, export and inspect raw measured samples")
     rsub = raw.add_subparsers(dest="raw_command", required=True, metavar="COMMAND")
@@ -178,6 +201,14 @@ def _add_raw(sub) -> None:
     info.add_argument("file")
     info.add_argument("--json", action="store_true")
     info.set_defaults(func=cmd_raw_info)
+
+    clean = sub.add_parser("clean", help="flag outliers (automatic + manual edit list); never deletes samples")
+    clean.add_argument("file", help="RawSamples .npz")
+    clean.add_argument("--out", required=True, help="cleaned .npz; the edit list used is written beside it")
+    clean.add_argument("--edits", help="an edit list JSON (e.g. saved from `usd-brdf view`)")
+    clean.add_argument("--no-auto", action="store_true", help="apply only the edit list, no automatic detection")
+    clean.add_argument("--author", help="author of the automatic operation (default: the login name)")
+    clean.set_defaults(func=cmd_clean)
 
 
 # --- device and acquire --------------------------------------------------------------

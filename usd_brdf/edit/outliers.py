@@ -48,37 +48,77 @@ class OutlierParams:
         return asdict(self)
 
 
-def _fit_at(theta: np.ndarray, y: np.ndarray, nb: list[int], i: int, degree: int) -> np.ndarray:
-    """Polynomial fit of ``y[nb]`` in theta, evaluated at ``theta[i]`` (per channel)."""
-    t = theta[nb] - theta[i]
-    coef, *_ = np.linalg.lstsq(np.vander(t, degree + 1), y[nb], rcond=None)
-    return coef[-1]
+def _neighbours(usable: np.ndarray, depth: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Indices ``(n, depth)`` of the nearest usable samples before and after each sample (-1: none)."""
+    n = len(usable)
+    pos = np.where(usable, np.arange(n), -1)
+    before = np.concatenate([[-1], np.maximum.accumulate(pos)[:-1]])
+    rpos = np.where(usable[::-1], np.arange(n), -1)
+    after_r = np.concatenate([[-1], np.maximum.accumulate(rpos)[:-1]])
+    after = np.where(after_r[::-1] >= 0, n - 1 - after_r[::-1], -1)
+    prev, nxt = [before], [after]
+    for _ in range(depth - 1):
+        prev.append(np.where(prev[-1] >= 0, before[np.maximum(prev[-1], 0)], -1))
+        nxt.append(np.where(nxt[-1] >= 0, after[np.maximum(nxt[-1], 0)], -1))
+    return np.stack(prev, axis=1), np.stack(nxt, axis=1)
 
 
-def _residual(theta: np.ndarray, y: np.ndarray, usable: np.ndarray, i: int) -> np.ndarray | None:
-    """The smallest leave-one-out residual of ``y[i]`` over several neighbour subsets, or None.
+@np.errstate(divide="ignore", invalid="ignore")  # coincident nodes: that candidate is invalid anyway
+def _lagrange_at_zero(t: list[np.ndarray], y: list[np.ndarray]) -> np.ndarray:
+    """Polynomial through points ``(t_k, y_k)`` (arrays over samples) evaluated at t = 0."""
+    out = 0.0
+    for k in range(len(t)):
+        w = 1.0
+        for m in range(len(t)):
+            if m != k:
+                w = w * (-t[m]) / (t[k] - t[m])
+        out = out + w[:, None] * y[k]
+    return out
 
-    Candidates: a quadratic through two usable neighbours on each side, a line
-    through the nearest on each side, and straight-line extrapolations from two on
-    the left and from two on the right. A genuine sample next to an outlier keeps at
-    least one clean candidate; a true outlier disagrees with all of them.
+
+def _quadratic_ls_at_zero(t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Least-squares quadratic through ``(n, 4)`` points per sample, at t = 0: ``(n, C)``."""
+    a = np.stack([t * t, t, np.ones_like(t)], axis=-1)                  # (n, 4, 3)
+    ata = np.einsum("nki,nkj->nij", a, a) + 1e-15 * np.eye(3)
+    aty = np.einsum("nki,nkc->nic", a, y)
+    return np.linalg.solve(ata, aty)[:, 2, :]
+
+
+def _residuals(theta: np.ndarray, y: np.ndarray, usable: np.ndarray) -> np.ndarray:
+    """The smallest leave-one-out log residual per sample over several neighbour subsets.
+
+    Candidates: a least-squares quadratic through two usable neighbours on each side,
+    a line through the nearest on each side, and line and quadratic extrapolations
+    from two or three neighbours on one side. A genuine sample next to an outlier
+    keeps at least one clean candidate; a true outlier disagrees with all of them.
+    NaN where no candidate exists.
     """
-    left = [j for j in range(i - 1, -1, -1) if usable[j]][:3]
-    right = [j for j in range(i + 1, len(theta)) if usable[j]][:3]
-    candidates = []
-    if len(left) >= 2 and len(right) >= 2:
-        candidates.append(_fit_at(theta, y, left[1::-1] + right[:2], i, 2))
-    if left and right:
-        candidates.append(_fit_at(theta, y, [left[0], right[0]], i, 1))
-    for side in (left, right):
-        if len(side) >= 2:
-            candidates.append(_fit_at(theta, y, side[:2], i, 1))
-        if len(side) == 3:
-            candidates.append(_fit_at(theta, y, side, i, 2))  # follows a lobe's curvature
-    if not candidates:
-        return None
-    resid = y[i] - np.array(candidates)                 # (candidates, C)
-    return resid[np.argmin(np.max(np.abs(resid), axis=1))]
+    prev, nxt = _neighbours(usable)
+    def t(j):  # offsets in theta from each sample to its neighbour(s) j
+        return theta[np.maximum(j, 0)] - (theta[:, None] if j.ndim == 2 else theta)
+
+    def v(j):
+        return y[np.maximum(j, 0)]
+
+    cands, valid = [], []
+    both2 = (prev[:, 1] >= 0) & (nxt[:, 1] >= 0)
+    nb = np.stack([prev[:, 1], prev[:, 0], nxt[:, 0], nxt[:, 1]], axis=1)
+    cands.append(_quadratic_ls_at_zero(t(nb), v(nb)))
+    valid.append(both2)
+    cands.append(_lagrange_at_zero([t(prev[:, 0]), t(nxt[:, 0])], [v(prev[:, 0]), v(nxt[:, 0])]))
+    valid.append((prev[:, 0] >= 0) & (nxt[:, 0] >= 0))
+    for side in (prev, nxt):
+        cands.append(_lagrange_at_zero([t(side[:, 0]), t(side[:, 1])], [v(side[:, 0]), v(side[:, 1])]))
+        valid.append(side[:, 1] >= 0)
+        cands.append(_lagrange_at_zero([t(side[:, k]) for k in range(3)], [v(side[:, k]) for k in range(3)]))
+        valid.append(side[:, 2] >= 0)
+    with np.errstate(all="ignore"):
+        resid = y[None] - np.stack(cands)                              # (candidates, n, C)
+        score = np.where(np.stack(valid), np.max(np.abs(resid), axis=2), np.inf)
+    best = np.argmin(score, axis=0)
+    out = resid[best, np.arange(len(theta))]
+    out[~np.isfinite(score.min(axis=0))] = np.nan
+    return out
 
 
 def _one_sided(usable: np.ndarray) -> np.ndarray:
@@ -89,17 +129,11 @@ def _one_sided(usable: np.ndarray) -> np.ndarray:
 
 
 def _run_residuals(samples: RawSamples, run: Run, exclude: np.ndarray) -> np.ndarray:
-    """Per-sample, per-channel log residuals (NaN where no prediction was possible)."""
+    """Per-sample, per-channel log residuals along ``run`` (NaN where no prediction was possible)."""
     idx = run.index
-    theta = samples.theta_o[idx]
     y = np.log(np.maximum(samples.values[idx], TINY))
     usable = ~exclude[idx] & np.all(np.isfinite(samples.values[idx]), axis=1)
-    out = np.full(y.shape, np.nan)
-    for i in range(len(idx)):
-        r = _residual(theta, y, usable, i)
-        if r is not None:
-            out[i] = r
-    return out
+    return _residuals(samples.theta_o[idx], y, usable)
 
 
 def _noise(samples: RawSamples, idx: np.ndarray, resid: np.ndarray) -> np.ndarray:
@@ -113,8 +147,12 @@ def _noise(samples: RawSamples, idx: np.ndarray, resid: np.ndarray) -> np.ndarra
 
 
 def _confirmed_by_neighbours(samples: RawSamples, group: Incident, run_pos: int, i_sample: int,
-                             params: OutlierParams) -> bool:
-    """True when a neighbouring run at the same theta_o holds a similar value (a real feature)."""
+                             params: OutlierParams, candidates: np.ndarray) -> bool:
+    """True when a neighbouring run at the same theta_o holds a similar value (a real feature).
+
+    Only samples that are not candidates themselves may confirm: two outliers side by
+    side in neighbouring planes must not vouch for each other.
+    """
     runs = group.runs
     if len(runs) < 3:
         return False
@@ -122,10 +160,11 @@ def _confirmed_by_neighbours(samples: RawSamples, group: Incident, run_pos: int,
     y = np.log(np.maximum(samples.values[i_sample], TINY))
     for d in (-1, 1):
         other = runs[(run_pos + d) % len(runs)]
-        t = samples.theta_o[other.index]
+        other_index = other.index[~candidates[other.index]]
+        t = samples.theta_o[other_index]
         if len(t) < 2 or not t[0] <= theta <= t[-1]:
             continue
-        v = np.array([np.interp(theta, t, np.log(np.maximum(samples.values[other.index, c], TINY)))
+        v = np.array([np.interp(theta, t, np.log(np.maximum(samples.values[other_index, c], TINY)))
                       for c in range(samples.values.shape[1])])
         if np.all(np.abs(y - v) < params.cross_run_log_ratio):
             return True
@@ -173,12 +212,16 @@ def detect_outliers(samples: RawSamples, params: OutlierParams = OutlierParams()
     n = len(samples)
     base = np.zeros(n, bool) if exclude is None else np.asarray(exclude, bool).copy()
     base |= (samples.flags & (int(Flag.NON_FINITE) | int(Flag.SATURATED))) != 0
-    flagged = np.zeros(n, bool)
-    for group in incident_directions(samples):
+    groups = incident_directions(samples)
+    candidates = np.zeros(n, bool)
+    for group in groups:
+        for run in group.runs:
+            if len(run.index) >= 3:
+                candidates[_run_outliers(samples, run, base, params)] = True
+    flagged = candidates.copy()
+    for group in groups:
         for pos, run in enumerate(group.runs):
-            if len(run.index) < 3:
-                continue
-            for i in _run_outliers(samples, run, base, params):
-                if not _confirmed_by_neighbours(samples, group, pos, i, params):
-                    flagged[i] = True
+            for i in run.index[candidates[run.index]]:
+                if _confirmed_by_neighbours(samples, group, pos, i, params, candidates | base):
+                    flagged[i] = False
     return flagged
