@@ -211,6 +211,46 @@ def _add_raw(sub) -> None:
     clean.set_defaults(func=cmd_clean)
 
 
+# --- plot -------------------------------------------------------------------------
+
+
+def _load_source(path: str):
+    """RawSamples for .npz, a BrdfTable for table formats."""
+    if str(path).lower().endswith(".npz"):
+        from .raw import read_raw_npz
+
+        return read_raw_npz(path)
+    from .table.formats import read_table
+
+    return read_table(path)
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from .viz.plots import plot
+
+    source = _load_source(args.file)
+    table = _load_source(args.table) if args.table else None
+    plot(args.kind, source, args.out, incident=args.incident, log=not args.linear, channel=args.channel,
+         table=table)
+    print(f"wrote {args.out}")
+    return EXIT_OK
+
+
+def _add_plot(sub) -> None:
+    from .viz.plots import KINDS
+
+    p = sub.add_parser("plot", help="PNG figures of raw samples or tables")
+    p.add_argument("file", help="raw samples (.npz) or a table (.exr, .binary, .mbsdf)")
+    p.add_argument("--kind", required=True, choices=KINDS)
+    p.add_argument("--incident", type=_angle_pair, default=(0.0, 0.0), metavar="THETA,PHI",
+                   help="incident direction, degrees (default 0,0); raw data uses the nearest measured one")
+    p.add_argument("--out", required=True, metavar="FIG.png")
+    p.add_argument("--table", help="a table to draw under raw samples (--kind compare/runs)")
+    p.add_argument("--channel", help="one channel (default: the mean of all)")
+    p.add_argument("--linear", action="store_true", help="linear value axis (default: log)")
+    p.set_defaults(func=cmd_plot)
+
+
 # --- device and acquire --------------------------------------------------------------
 
 
@@ -335,6 +375,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_table(sub)
     _add_raw(sub)
+    _add_plot(sub)
     _add_device(sub)
     return parser
 

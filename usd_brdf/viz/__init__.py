@@ -1,0 +1,1 @@
+"""Figures (PNG) and interactive views of raw samples and tables."""
