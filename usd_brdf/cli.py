@@ -236,6 +236,14 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    from .viz.view import write_view
+
+    write_view(_load_source(args.file), args.out, name=Path(args.file).stem)
+    print(f"wrote {args.out}")
+    return EXIT_OK
+
+
 def _add_plot(sub) -> None:
     from .viz.plots import KINDS
 
@@ -249,6 +257,11 @@ def _add_plot(sub) -> None:
     p.add_argument("--channel", help="one channel (default: the mean of all)")
     p.add_argument("--linear", action="store_true", help="linear value axis (default: log)")
     p.set_defaults(func=cmd_plot)
+
+    v = sub.add_parser("view", help="a self-contained interactive HTML view (and outlier editor for raw data)")
+    v.add_argument("file", help="raw samples (.npz) or a table (.exr, .binary, .mbsdf)")
+    v.add_argument("--out", required=True, metavar="VIEW.html")
+    v.set_defaults(func=cmd_view)
 
 
 # --- device and acquire --------------------------------------------------------------
