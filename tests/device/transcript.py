@@ -41,10 +41,10 @@ class TranscriptTransport:
         self.pending = []
 
     def close(self) -> None:
-        pass
+        """Nothing to release: the transcript is in memory."""
 
     def reopen(self) -> None:
-        pass
+        """A transcript has no link to lose."""
 
     def assert_done(self) -> None:
         assert self.used == len(self.pairs), f"{len(self.pairs) - self.used} transcript pairs unused"

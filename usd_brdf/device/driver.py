@@ -67,8 +67,8 @@ class SerialTransport:
         """Close and open the port again (after a hang-up); raises DeviceTimeout if it will not open."""
         try:
             self.port.close()
-        except (serial.SerialException, OSError):
-            pass
+        except (serial.SerialException, OSError) as e:  # the old port is gone already
+            log.info("%s: closing the lost port: %s", self.url, e)
         self.port = self._open()
         log.warning("%s: reopened the link", self.url)
 

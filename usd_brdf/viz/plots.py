@@ -164,6 +164,21 @@ def plot_compare(samples: RawSamples | None, table: BrdfTable, theta_i, phi_i, o
     _save(fig, out)
 
 
+def _raw_incident(samples: RawSamples, theta_i, phi_i, channel):
+    """The nearest measured incident direction: its angles, the channel, usable samples, values."""
+    g = nearest_incident(samples, theta_i, phi_i)
+    k = _channel(samples.channels, channel)
+    idx = g.index[(samples.flags[g.index] & Flag.excluded()) == 0]
+    return g.theta_i, g.phi_i, k, idx, _value(samples.values[idx], k)
+
+
+def _table_hemisphere(table: BrdfTable, theta_i, phi_i, k, n_theta, n_phi):
+    """A table looked up over a (theta_o, phi_o) grid for one incident direction."""
+    tt, pp, wo = _hemisphere_grid(n_theta, n_phi)
+    wi = np.broadcast_to(spherical_to_direction(theta_i, phi_i), wo.shape)
+    return tt, pp, wo, _value(table.eval(wi, wo).astype(np.float64), k)
+
+
 def _hemisphere_grid(n_theta=90, n_phi=180):
     t = np.radians(np.linspace(0.0, 89.5, n_theta))
     p = np.linspace(0.0, 2 * np.pi, n_phi)
@@ -182,24 +197,18 @@ def plot_polar(source, theta_i, phi_i, out, log=True, channel=None):
     """Polar heat map of f over the outgoing hemisphere (r = theta_o, angle = phi_o)."""
     fig = plt.figure(figsize=(6.8, 6.0), constrained_layout=True)
     ax = fig.add_subplot(projection="polar")
+    channels = source.channels
     if isinstance(source, BrdfTable):
-        k = _channel(source.channels, channel)
-        tt, pp, wo = _hemisphere_grid()
-        wi = np.broadcast_to(spherical_to_direction(theta_i, phi_i), wo.shape)
-        v = _value(source.eval(wi, wo).astype(np.float64), k).reshape(tt.shape)
+        k = _channel(channels, channel)
+        tt, pp, _, v = _table_hemisphere(source, theta_i, phi_i, k, 90, 180)
+        v = v.reshape(tt.shape)
         norm = _norm(v, log)
         mesh = ax.pcolormesh(pp, np.degrees(tt), np.where(v > 0, v, np.nan), cmap=VALUE_CMAP, norm=norm,
                              shading="auto")
-        channels = source.channels
     else:
-        g = nearest_incident(source, theta_i, phi_i)
-        theta_i, phi_i = g.theta_i, g.phi_i
-        k = _channel(source.channels, channel)
-        idx = g.index[(source.flags[g.index] & Flag.excluded()) == 0]
-        v = _value(source.values[idx], k)
+        theta_i, phi_i, k, idx, v = _raw_incident(source, theta_i, phi_i, channel)
         norm = _norm(v, log)
         mesh = ax.scatter(source.phi_o[idx], np.degrees(source.theta_o[idx]), c=v, s=9, cmap=VALUE_CMAP, norm=norm)
-        channels = source.channels
     ax.plot([phi_i + np.pi], [np.degrees(theta_i)], "+", color="white", ms=12, mew=1.5)  # mirror direction
     ax.set_ylim(0, 90)
     ax.set_yticks([30, 60, 90])
@@ -214,29 +223,22 @@ def plot_lobe(source, theta_i, phi_i, out, log=False, channel=None):
     """The 3D lobe: the surface f(wi, wo) * wo, coloured by f."""
     fig = plt.figure(figsize=(7.0, 6.0), constrained_layout=True)
     ax = fig.add_subplot(projection="3d")
+    channels = source.channels
     if isinstance(source, BrdfTable):
-        k = _channel(source.channels, channel)
-        tt, pp, wo = _hemisphere_grid(60, 120)
-        wi = np.broadcast_to(spherical_to_direction(theta_i, phi_i), wo.shape)
-        v = _value(source.eval(wi, wo).astype(np.float64), k)
+        k = _channel(channels, channel)
+        tt, pp, wo, v = _table_hemisphere(source, theta_i, phi_i, k, 60, 120)
         r = np.log10(np.maximum(v / max(v.max(), 1e-30), 1e-4)) + 4.0 if log else v
         xyz = (wo * r[:, None]).reshape(*tt.shape, 3)
         norm = _norm(v, log)
         colours = plt.get_cmap(VALUE_CMAP)(norm(v.reshape(tt.shape)))
         ax.plot_surface(xyz[..., 0], xyz[..., 1], xyz[..., 2], facecolors=colours, linewidth=0, antialiased=True,
                         rstride=1, cstride=1, shade=False)
-        channels = source.channels
     else:
-        g = nearest_incident(source, theta_i, phi_i)
-        theta_i, phi_i = g.theta_i, g.phi_i
-        k = _channel(source.channels, channel)
-        idx = g.index[(source.flags[g.index] & Flag.excluded()) == 0]
-        v = _value(source.values[idx], k)
+        theta_i, phi_i, k, idx, v = _raw_incident(source, theta_i, phi_i, channel)
         wo = spherical_to_direction(source.theta_o[idx], source.phi_o[idx])
         r = np.log10(np.maximum(v / max(v.max(), 1e-30), 1e-4)) + 4.0 if log else v
         norm = _norm(v, log)
         ax.scatter(*(wo * r[:, None]).T, c=v, cmap=VALUE_CMAP, norm=norm, s=6)
-        channels = source.channels
     wi = spherical_to_direction(theta_i, phi_i)
     span = ax.get_zlim()[1]
     ax.plot([0, wi[0] * span], [0, wi[1] * span], [0, wi[2] * span], color="orange", lw=2, label="wi (light)")
