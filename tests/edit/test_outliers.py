@@ -65,3 +65,11 @@ def test_non_finite_and_saturated_are_not_used_as_neighbours():
     assert flagged[20] and not flagged[10]  # NaN is NON_FINITE, not an automatic outlier
     assert raw.flags[10] & Flag.NON_FINITE
     assert flagged.sum() == 1
+
+
+@pytest.mark.parametrize("material", ["silk_lining", "cotton_shirt", "wool_suit", "ggx"])
+def test_a_coarse_scan_never_takes_its_highlights_for_outliers(material):
+    # The quick plan samples theta_o every 10 deg: a highlight spans one or two samples.
+    coarse = load_plan(REPO / "assets" / "plans" / "quick.toml")
+    raw, _ = simulate_raw(material, coarse.points, seed=3, defects=Defects(noise=0.01, outlier_rate=0.0))
+    assert detect_outliers(raw).sum() == 0

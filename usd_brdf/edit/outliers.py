@@ -10,9 +10,11 @@ smooth, roughly quadratic bump:
    through one on each side, line extrapolations from either side), and the
    residual is the log ratio of the sample to the prediction it agrees with best,
    per channel.
-2. The threshold is ``max(k * noise, min_log_ratio)``: ``noise`` is the sample's own
+2. The threshold is ``max(k * noise, floor)``: ``noise`` is the sample's own
    relative sigma when the device reported one (else the run's robust residual
-   scale), so the test adapts to the measurement instead of a magic constant.
+   scale), so the test adapts to the measurement instead of a magic constant; the
+   floor is ``min_log_ratio``, scaled up in proportion on runs sampled more coarsely
+   than ``validated_step_deg`` (a polynomial's error grows with the spacing).
 3. Worst first: the sample furthest beyond its threshold is flagged, the run is
    re-examined without it, and so on; then each flagged sample is re-checked with
    the others set aside. So one outlier cannot hide, or frame, the sample next to it.
@@ -43,6 +45,7 @@ class OutlierParams:
     k: float = 8.0                 # threshold in units of the noise
     min_log_ratio: float = 0.45    # never flag a sample within a factor of e^0.45 = 1.57 of its prediction
     cross_run_log_ratio: float = 0.3  # a neighbouring run within this log ratio confirms the value
+    validated_step_deg: float = 2.5   # theta_o spacing the floor was validated at; coarser runs scale it up
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -177,7 +180,11 @@ def _ratio(samples: RawSamples, run: Run, usable_not: np.ndarray, params: Outlie
     At the ends of a run the prediction is an extrapolation, so the threshold doubles.
     """
     resid = _run_residuals(samples, run, usable_not)
-    limit = np.maximum(params.k * _noise(samples, run.index, resid), params.min_log_ratio)
+    # A local polynomial's error grows with the sample spacing: on coarser runs the floor
+    # grows in proportion, so a coarsely sampled highlight is never taken for a spike.
+    step = np.degrees(np.median(np.diff(samples.theta_o[run.index]))) if len(run.index) > 1 else 0.0
+    floor = params.min_log_ratio * max(1.0, step / params.validated_step_deg)
+    limit = np.maximum(params.k * _noise(samples, run.index, resid), floor)
     usable = ~usable_not[run.index] & np.all(np.isfinite(samples.values[run.index]), axis=1)
     limit = np.where(_one_sided(usable), 2.0 * limit, limit)
     with np.errstate(invalid="ignore"):
