@@ -245,7 +245,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def _add_plot(sub) -> None:
-    from .viz.plots import KINDS
+    from .viz import PLOT_KINDS as KINDS
 
     p = sub.add_parser("plot", help="PNG figures of raw samples or tables")
     p.add_argument("file", help="raw samples (.npz) or a table (.exr, .binary, .mbsdf)")

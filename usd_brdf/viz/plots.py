@@ -33,8 +33,9 @@ from ..frames import spherical_to_direction  # noqa: E402
 from ..raw import Flag, RawSamples  # noqa: E402
 from ..raw.structure import Incident, incident_directions  # noqa: E402
 from ..table import BrdfTable  # noqa: E402
+from . import PLOT_KINDS  # noqa: E402
 
-KINDS = ("runs", "polar", "lobe", "compare", "coverage")
+KINDS = PLOT_KINDS
 VALUE_CMAP = "viridis"
 AZIMUTH_CMAP = "twilight"
 NEAR_DEG = 3.0  # a measured incident direction this close counts as the one asked for
