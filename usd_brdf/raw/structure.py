@@ -80,7 +80,9 @@ def incident_directions(samples: RawSamples, tol_deg: float = INCIDENT_TOLERANCE
         for s in sub:
             groups.append(Incident(float(samples.theta_i[s].mean()), _circular_mean(samples.phi_i[s]) if theta >= tol
                                    else 0.0, s, tuple(_runs(samples, s))))
-    return sorted(groups, key=lambda g: (round(g.theta_i, 6), round(g.phi_i, 6) % round(2 * np.pi, 6)))
+    # Azimuths a hair below 2 pi (jitter around 0) sort with 0, not after 350 deg.
+    # By theta_i to 0.1 deg (jitter apart), then azimuth; a hair below 2 pi sorts with 0.
+    return sorted(groups, key=lambda g: (round(float(np.degrees(g.theta_i)), 1), (g.phi_i + 1e-3) % (2 * np.pi)))
 
 
 def _runs(samples: RawSamples, idx: np.ndarray) -> list[Run]:
