@@ -34,8 +34,10 @@ def test_all_patches_agree_with_colour_science_integration():
     d65 = colour.SDS_ILLUMINANTS["D65"]
     for name, sd in PATCHES.items():
         ours = spectral_to_rgb(reflectance(name)[None], LAM, "Linear Rec.709 (sRGB)")[0]
-        xyz = colour.sd_to_XYZ(sd, cmfs, d65) / 100.0
-        ref = colour.XYZ_to_RGB(xyz, "sRGB")
+        with warnings.catch_warnings():  # colour notes how it trims the patch to the CMFs' range
+            warnings.simplefilter("ignore")
+            xyz = colour.sd_to_XYZ(sd, cmfs, d65) / 100.0
+            ref = colour.XYZ_to_RGB(xyz, "sRGB")
         assert np.allclose(ours, ref, atol=5e-3), name
 
 
