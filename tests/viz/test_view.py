@@ -101,7 +101,7 @@ def test_table_view_renders_without_errors(browser, tmp_path):
     assert main(["view", str(tmp_path / "t.exr"), "--out", str(tmp_path / "t.html")]) == EXIT_OK
     page, errors = open_page(browser, tmp_path / "t.html")
     assert page.evaluate("document.getElementById('lobe').data[0].type") == "surface"
-    assert not page.is_visible("#save")  # no editing of tables
+    assert not page.is_visible("#save") and not page.is_visible("#show-flagged")  # no editing of tables
     values = np.array(page.evaluate("document.getElementById('slices').data[0].y"), dtype=float)
     assert len(values) == 90 and np.all(values > 0)
     assert errors == []

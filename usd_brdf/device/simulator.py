@@ -222,7 +222,10 @@ def simulate_raw(material: str, points, seed: int = 0, defects: Defects | None =
     for k in np.flatnonzero(keep):
         index, dev.source, dev.detector = geometry[k]
         v, s, kind, sat = dev._defects(f_true[k], wi[k, 2])
-        values.append(v), sigma.append(s), kinds.append(kind), ids.append(index)
+        values.append(v)
+        sigma.append(s)
+        kinds.append(kind)
+        ids.append(index)
         flags.append(int(Flag.SATURATED) if sat else 0)
     r = r[keep]
     raw = RawSamples(r[:, 0], np.mod(r[:, 1], 2 * np.pi), r[:, 2], np.mod(r[:, 3], 2 * np.pi), np.array(values),

@@ -24,11 +24,17 @@ from ..raw.structure import incident_directions
 from ..table import BrdfTable
 
 TABLE_THETA_I_DEG = (5.0, 15.0, 25.0, 35.0, 45.0, 55.0, 65.0, 75.0, 85.0)
-TABLE_PLANES_DEG = tuple(float(p) for p in range(0, 360, 15))
+TABLE_PLANES_DEG = tuple(float(p) for p in range(0, 360, 30))  # 12 slice curves stay readable
 
 
-def _r(x, digits=6) -> list:
+def _r(x, digits=4) -> list:
+    """Coordinates for the page, rounded (4 decimals of a unit-scale quantity is sub-pixel)."""
     return [round(float(v), digits) for v in np.asarray(x).ravel()]
+
+
+def _sig(x, digits=4) -> list:
+    """Values for the page to ``digits`` significant digits (they span decades)."""
+    return [float(f"{float(v):.{digits}g}") for v in np.asarray(x).ravel()]
 
 
 def _raw_data(samples: RawSamples) -> list[dict[str, Any]]:
@@ -37,13 +43,13 @@ def _raw_data(samples: RawSamples) -> list[dict[str, Any]]:
     excluded = (samples.flags & Flag.excluded()) != 0
     for g in incident_directions(samples):
         runs = [{"phi_o_deg": round(float(np.degrees(r.phi_o)) % 360, 2), "ids": [int(i) for i in samples.ids[r.index]],
-                 "theta_o_deg": _r(np.degrees(samples.theta_o[r.index]), 3), "value": _r(mean[r.index], 8),
+                 "theta_o_deg": _r(np.degrees(samples.theta_o[r.index]), 3), "value": _sig(mean[r.index], 6),
                  "flagged": [bool(b) for b in excluded[r.index]]} for r in g.runs]
         wo = spherical_to_direction(samples.theta_o[g.index], samples.phi_o[g.index]) * mean[g.index, None]
         incidents.append({"theta_i_deg": round(float(np.degrees(g.theta_i)), 2),
                           "phi_i_deg": round(float(np.degrees(g.phi_i)) % 360, 2), "runs": runs,
-                          "lobe": {"x": _r(wo[:, 0]), "y": _r(wo[:, 1]), "z": _r(wo[:, 2]),
-                                   "value": _r(mean[g.index], 8), "flagged": [bool(b) for b in excluded[g.index]],
+                          "lobe": {"x": _sig(wo[:, 0]), "y": _sig(wo[:, 1]), "z": _sig(wo[:, 2]),
+                                   "value": _sig(mean[g.index], 6), "flagged": [bool(b) for b in excluded[g.index]],
                                    "ids": [int(i) for i in samples.ids[g.index]]}})
     return incidents
 
@@ -52,7 +58,7 @@ def _table_data(table: BrdfTable) -> list[dict[str, Any]]:
     isotropic = table.parameterization.endswith("Isotropic")
     incidents = []
     theta_o = np.radians(np.linspace(0.0, 89.0, 90))
-    tt, pp = np.meshgrid(np.radians(np.linspace(0.0, 89.0, 45)), np.radians(np.linspace(0.0, 360.0, 73)),
+    tt, pp = np.meshgrid(np.radians(np.linspace(0.0, 89.0, 30)), np.radians(np.linspace(0.0, 360.0, 49)),
                          indexing="ij")
     for ti in TABLE_THETA_I_DEG:
         for pi_ in ((0.0,) if isotropic else (0.0, 45.0, 90.0, 135.0)):
@@ -62,13 +68,13 @@ def _table_data(table: BrdfTable) -> list[dict[str, Any]]:
                 wo = spherical_to_direction(theta_o, np.full_like(theta_o, np.radians(po)))
                 v = table.eval(np.broadcast_to(wi, wo.shape), wo).mean(axis=1)
                 runs.append({"phi_o_deg": po, "ids": [], "theta_o_deg": _r(np.degrees(theta_o), 2),
-                             "value": _r(v, 8), "flagged": [False] * len(v)})
+                             "value": _sig(v), "flagged": [False] * len(v)})
             wo = spherical_to_direction(tt.ravel(), pp.ravel())
             v = table.eval(np.broadcast_to(wi, wo.shape), wo).mean(axis=1)
             xyz = wo * v[:, None]
             shape = list(tt.shape)
             incidents.append({"theta_i_deg": ti, "phi_i_deg": pi_, "runs": runs, "surface": {
-                "shape": shape, "x": _r(xyz[:, 0]), "y": _r(xyz[:, 1]), "z": _r(xyz[:, 2]), "value": _r(v, 8)}})
+                "shape": shape, "x": _sig(xyz[:, 0]), "y": _sig(xyz[:, 1]), "z": _sig(xyz[:, 2]), "value": _sig(v)}})
     return incidents
 
 
@@ -112,7 +118,7 @@ _TEMPLATE = """<!DOCTYPE html>
 <header>
  <h1>{{TITLE}}</h1>
  <label>incident <input id="incident" type="range" min="0" value="0" step="1"> <span id="incident-label"></span></label>
- <label><input id="show-flagged" type="checkbox" checked> show flagged</label>
+ <label id="flagged-control"><input id="show-flagged" type="checkbox" checked> show flagged</label>
  <label><input id="log" type="checkbox" checked> log scale</label>
  <span id="edit-controls">
   <button id="exclude">Exclude selected</button>
@@ -134,7 +140,7 @@ _SCRIPT = r"""
   const state = { incident: 0, selected: new Set(), exclude: new Set(), include: new Set() };
   const $ = (id) => document.getElementById(id);
   const isRaw = data.kind === 'raw';
-  if (!isRaw) $('edit-controls').style.display = 'none';
+  if (!isRaw) { $('edit-controls').style.display = 'none'; $('flagged-control').style.display = 'none'; }
   const slider = $('incident');
   slider.max = String(data.incidents.length - 1);
 
