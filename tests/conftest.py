@@ -41,3 +41,12 @@ def hemisphere(rng: np.random.Generator, n: int, min_cos: float = 0.0) -> np.nda
         v /= np.linalg.norm(v, axis=1, keepdims=True)
         out = np.concatenate([out, v[v[:, 2] > min_cos]])
     return out[:n]
+
+
+def plan_text(incidents, step: float, stop: float = 80.0, name: str = "test") -> str:
+    """A scan plan TOML: ``incidents`` is a list of (theta_deg, phi_deg, planes_deg)."""
+    rows = ["[plan]", f'name = "{name}"', f"theta_o_deg = {{ start = 0.0, stop = {stop}, step = {step} }}", ""]
+    for theta, phi, planes in incidents:
+        rows += ["[[incident]]", f"theta_deg = {float(theta)}", f"phi_deg = {float(phi)}",
+                 "planes_deg = [" + ", ".join(f"{float(p)}" for p in planes) + "]", ""]
+    return "\n".join(rows)

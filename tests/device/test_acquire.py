@@ -20,17 +20,16 @@ from usd_brdf.device.acquire import JOURNAL, RAW
 from usd_brdf.device.journal import Journal, JournalError, JournalWriteError
 from usd_brdf.device.plan import load_plan
 from usd_brdf.raw import Flag, read_raw_npz
+from tests.conftest import plan_text
 
 CLI = [sys.executable, "-m", "usd_brdf.cli"]
 
 
 def write_plan(path: Path, n_incident: int, n_planes: int, step: float) -> Path:
-    lines = ["[plan]", 'name = "test"', f"theta_o_deg = {{ start = 0.0, stop = 80.0, step = {step} }}", ""]
-    planes = ", ".join(f"{360.0 * k / n_planes:.3f}" for k in range(n_planes))
-    for k in range(n_incident):
-        lines += ["[[incident]]", f"theta_deg = {10.0 + 60.0 * k / max(n_incident - 1, 1):.3f}",
-                  f"phi_deg = {(37.0 * k) % 360:.1f}", f"planes_deg = [{planes}]", ""]
-    path.write_text("\n".join(lines))
+    planes = [round(360.0 * k / n_planes, 3) for k in range(n_planes)]
+    incidents = [(round(10.0 + 60.0 * k / max(n_incident - 1, 1), 3), (37.0 * k) % 360, planes)
+                 for k in range(n_incident)]
+    path.write_text(plan_text(incidents, step))
     return path
 
 

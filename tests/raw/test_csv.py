@@ -10,6 +10,7 @@ from usd_brdf.raw import RawError, read_raw_npz
 from usd_brdf.raw.csv_io import read_raw_csv, write_raw_csv
 from usd_brdf.raw.spectral import samples_to_rgb
 from usd_brdf.raw.summary import summarize_raw
+from tests.conftest import plan_text
 
 RGB = "theta_i,phi_i,theta_o,phi_o,R,G,B\n30,0,30,180,0.5,0.4,0.3\n30,0,45,180,0.2,0.1,0.05\n30,0,45,-90,0.1,0.1,0.1\n"
 
@@ -77,19 +78,7 @@ def test_info_finds_incidents_planes_and_holes(tmp_path):
     from usd_brdf.device.plan import parse_plan
     from usd_brdf.device.simulator import Defects, simulate_raw
 
-    plan = parse_plan("""
-[plan]
-name = "t"
-theta_o_deg = { start = 0.0, stop = 80.0, step = 5.0 }
-[[incident]]
-theta_deg = 30.0
-phi_deg = 0.0
-planes_deg = [0.0, 90.0, 180.0, 355.0]
-[[incident]]
-theta_deg = 60.0
-phi_deg = 45.0
-planes_deg = [0.0, 180.0]
-""", tmp_path / "p.toml")
+    plan = parse_plan(plan_text([(30, 0, [0, 90, 180, 355]), (60, 45, [0, 180])], step=5.0), tmp_path / "p.toml")
     raw, _ = simulate_raw("lambert", plan.points, defects=Defects(outlier_rate=0.0))
     drop = (np.abs(np.degrees(raw.theta_o) - 40) < 6) & (np.abs(np.degrees(raw.theta_i) - 60) < 1) \
         & (np.abs(np.degrees(raw.phi_o) - 180) < 1)

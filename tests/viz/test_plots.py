@@ -13,16 +13,9 @@ from usd_brdf.models import get_model
 from usd_brdf.raw import write_raw_npz
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import write_table
+from tests.conftest import plan_text
 
-PLAN = """
-[plan]
-name = "t"
-theta_o_deg = { start = 0.0, stop = 85.0, step = 5.0 }
-[[incident]]
-theta_deg = 45.0
-phi_deg = 0.0
-planes_deg = [0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0]
-"""
+PLAN = plan_text([(45, 0, range(0, 360, 45))], step=5.0, stop=85.0)
 
 
 @pytest.fixture(scope="module")

@@ -20,25 +20,14 @@ from usd_brdf.models import get_model
 from usd_brdf.raw import Flag, read_raw_npz, write_raw_npz
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import write_table
+from tests.conftest import plan_text
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 sync_api = pytest.importorskip("playwright.sync_api", reason="playwright (test extra) drives the browser")
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (CI installs it)")
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-PLAN = """
-[plan]
-name = "t"
-theta_o_deg = { start = 0.0, stop = 85.0, step = 5.0 }
-[[incident]]
-theta_deg = 30.0
-phi_deg = 0.0
-planes_deg = [0.0, 90.0, 180.0, 270.0]
-[[incident]]
-theta_deg = 60.0
-phi_deg = 0.0
-planes_deg = [0.0, 90.0, 180.0, 270.0]
-"""
+PLAN = plan_text([(30, 0, [0, 90, 180, 270]), (60, 0, [0, 90, 180, 270])], step=5.0, stop=85.0)
 
 
 @pytest.fixture(scope="module")

@@ -24,7 +24,9 @@ from dataclasses import dataclass
 import serial
 
 from ..errors import UsdBrdfError
-from .protocol import MAX_LINE, Command, ErrorCode, FrameError, Reply, fmt_angle, unframe
+from .protocol import (
+    MAX_LINE, PHI_RANGE_DEG, SETTINGS, THETA_RANGE_DEG, Command, ErrorCode, FrameError, Reply, fmt_angle, unframe,
+)
 
 log = logging.getLogger("usd_brdf.device")
 
@@ -118,9 +120,6 @@ def strict_range(value, lo, hi, kind=int):
     if not (lo <= value <= hi) or not math.isfinite(value):
         raise SettingError(f"{value!r} outside [{lo}, {hi}]")
     return kind(value)
-
-
-SETTINGS = {"integration_ms": (1, 10000), "averages": (1, 64)}
 
 
 # --- the driver --------------------------------------------------------------------
@@ -290,8 +289,8 @@ class Reflectometer:
         return self._move("DET", theta_o, phi_o)
 
     def _move(self, verb, theta, phi):
-        theta = strict_range(theta, 0.0, math.pi / 2, float)
-        phi = strict_range(phi, -2 * math.pi, 4 * math.pi, float)
+        theta = strict_range(theta, *(math.radians(x) for x in THETA_RANGE_DEG), float)
+        phi = strict_range(phi, *(math.radians(x) for x in PHI_RANGE_DEG), float)
         self.commanded[verb] = (theta, phi)
         f = self._call(verb, *_deg(theta, phi)).fields
         return math.radians(float(f[0])), math.radians(float(f[1]))

@@ -17,6 +17,11 @@ import zlib
 from dataclasses import dataclass
 
 MAX_LINE = 512  # bytes; anything longer is garbage on the line
+#: Device settings and their allowed integer ranges (``SET <name> <value>``).
+SETTINGS = {"integration_ms": (1, 10000), "averages": (1, 64)}
+#: The arms' ranges on the wire, degrees: theta from the normal, phi (unwrapped moves allowed).
+THETA_RANGE_DEG = (0.0, 90.0)
+PHI_RANGE_DEG = (-360.0, 720.0)
 
 
 class ErrorCode(enum.IntEnum):

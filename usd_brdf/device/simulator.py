@@ -38,11 +38,11 @@ import numpy as np
 
 from ..frames import spherical_to_direction
 from ..models import get_model
-from .protocol import MAX_LINE, Command, ErrorCode, FrameError, Reply, fmt_float, unframe
+from .protocol import (
+    MAX_LINE, PHI_RANGE_DEG, SETTINGS, THETA_RANGE_DEG, Command, ErrorCode, FrameError, Reply, fmt_float, unframe,
+)
 
 JITTER_DEG = 0.03
-LIMITS = {"theta": (0.0, 90.0), "phi": (-360.0, 720.0)}
-SETTINGS = {"integration_ms": (1, 10000), "averages": (1, 64)}
 FIRMWARE = "1.2"
 
 
@@ -124,7 +124,7 @@ class SimulatedDevice:
         theta, phi = float(cmd.args[0]), float(cmd.args[1])
         if not (np.isfinite(theta) and np.isfinite(phi)):
             return Reply.error(cmd.seq, ErrorCode.BAD_ARGUMENT, "non-finite_angle")
-        if not (LIMITS["theta"][0] <= theta <= LIMITS["theta"][1] and LIMITS["phi"][0] <= phi <= LIMITS["phi"][1]):
+        if not (THETA_RANGE_DEG[0] <= theta <= THETA_RANGE_DEG[1] and PHI_RANGE_DEG[0] <= phi <= PHI_RANGE_DEG[1]):
             return Reply.error(cmd.seq, ErrorCode.OUT_OF_RANGE, f"theta={theta},phi={phi}")
         setattr(self, arm, (theta, phi))
         reached = self._reached(arm)

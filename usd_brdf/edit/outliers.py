@@ -226,9 +226,10 @@ def detect_outliers(samples: RawSamples, params: OutlierParams = OutlierParams()
             if len(run.index) >= 3:
                 candidates[_run_outliers(samples, run, base, params)] = True
     flagged = candidates.copy()
+    untrusted = candidates | base  # may not confirm anything
     for group in groups:
         for pos, run in enumerate(group.runs):
             for i in run.index[candidates[run.index]]:
-                if _confirmed_by_neighbours(samples, group, pos, i, params, candidates | base):
+                if _confirmed_by_neighbours(samples, group, pos, i, params, untrusted):
                     flagged[i] = False
     return flagged

@@ -180,6 +180,18 @@ def _table_hemisphere(table: BrdfTable, theta_i, phi_i, k, n_theta, n_phi):
     return tt, pp, wo, _value(table.eval(wi, wo).astype(np.float64), k)
 
 
+def _lobe_radius(v: np.ndarray, log: bool) -> np.ndarray:
+    """Radius of the lobe surface: f, or decades of f above 1e-4 of its peak on a log scale."""
+    return np.log10(np.maximum(v / max(v.max(), 1e-30), 1e-4)) + 4.0 if log else v
+
+
+def _polar_theta_axis(ax) -> None:
+    """A polar chart's radius as theta in degrees, 0 (the normal) to 90 (the horizon)."""
+    ax.set_ylim(0, 90)
+    ax.set_yticks([30, 60, 90])
+    ax.set_yticklabels(["30", "60", "90 deg"], fontsize=8)
+
+
 def _hemisphere_grid(n_theta=90, n_phi=180):
     t = np.radians(np.linspace(0.0, 89.5, n_theta))
     p = np.linspace(0.0, 2 * np.pi, n_phi)
@@ -211,9 +223,7 @@ def plot_polar(source, theta_i, phi_i, out, log=True, channel=None):
         norm = _norm(v, log)
         mesh = ax.scatter(source.phi_o[idx], np.degrees(source.theta_o[idx]), c=v, s=9, cmap=VALUE_CMAP, norm=norm)
     ax.plot([phi_i + np.pi], [np.degrees(theta_i)], "+", color="white", ms=12, mew=1.5)  # mirror direction
-    ax.set_ylim(0, 90)
-    ax.set_yticks([30, 60, 90])
-    ax.set_yticklabels(["30", "60", "90 deg"], fontsize=8)
+    _polar_theta_axis(ax)
     ax.set_xlabel("phi_o [deg] around, theta_o [deg] outward; + marks the mirror direction", fontsize=8)
     fig.colorbar(mesh, ax=ax, shrink=0.8, label=_label(channels, k))
     _title(ax, "outgoing hemisphere", theta_i, phi_i)
@@ -228,7 +238,7 @@ def plot_lobe(source, theta_i, phi_i, out, log=False, channel=None):
     if isinstance(source, BrdfTable):
         k = _channel(channels, channel)
         tt, pp, wo, v = _table_hemisphere(source, theta_i, phi_i, k, 60, 120)
-        r = np.log10(np.maximum(v / max(v.max(), 1e-30), 1e-4)) + 4.0 if log else v
+        r = _lobe_radius(v, log)
         xyz = (wo * r[:, None]).reshape(*tt.shape, 3)
         norm = _norm(v, log)
         colours = plt.get_cmap(VALUE_CMAP)(norm(v.reshape(tt.shape)))
@@ -237,7 +247,7 @@ def plot_lobe(source, theta_i, phi_i, out, log=False, channel=None):
     else:
         theta_i, phi_i, k, idx, v = _raw_incident(source, theta_i, phi_i, channel)
         wo = spherical_to_direction(source.theta_o[idx], source.phi_o[idx])
-        r = np.log10(np.maximum(v / max(v.max(), 1e-30), 1e-4)) + 4.0 if log else v
+        r = _lobe_radius(v, log)
         norm = _norm(v, log)
         ax.scatter(*(wo * r[:, None]).T, c=v, cmap=VALUE_CMAP, norm=norm, s=6)
     wi = spherical_to_direction(theta_i, phi_i)
@@ -266,9 +276,7 @@ def plot_coverage(samples: RawSamples, out, **_):
                    linewidth=0.6, zorder=5)
     bad = (samples.flags & Flag.excluded()) != 0
     ax.scatter(samples.phi_o[bad], np.degrees(samples.theta_o[bad]), s=14, marker="x", color="crimson", zorder=6)
-    ax.set_ylim(0, 90)
-    ax.set_yticks([30, 60, 90])
-    ax.set_yticklabels(["30", "60", "90 deg"], fontsize=8)
+    _polar_theta_axis(ax)
     ax.set_title(f"coverage: {len(samples)} samples, {len(groups)} incident directions (stars), "
                  f"{int(bad.sum())} flagged (x)", fontsize=10)
     ax.set_xlabel("phi [deg] around, theta [deg] outward; dots: outgoing directions", fontsize=8)
