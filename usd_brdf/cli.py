@@ -211,6 +211,45 @@ def _add_raw(sub) -> None:
     clean.set_defaults(func=cmd_clean)
 
 
+# --- resample ---------------------------------------------------------------------
+
+
+def cmd_resample(args: argparse.Namespace) -> int:
+    import hashlib
+
+    from .raw import read_raw_npz
+    from .resample import parse_grid, resample
+    from .table.formats import write_table
+
+    samples = read_raw_npz(args.file)
+    parameterization, axes = parse_grid(args.grid)
+    table = resample(samples, parameterization, axes, method=args.method, radius=args.radius,
+                     workers=args.workers, progress=None, where=str(args.file))
+    digest = hashlib.sha256(Path(args.file).read_bytes()).hexdigest()
+    info = {**table.provenance["resample"], "raw_file": Path(args.file).name, "raw_sha256": digest,
+            "grid": str(args.grid)}
+    write_table(table.replace(provenance={**table.provenance, "resample": info}), args.out)
+    print(f"wrote {args.out}: {' x '.join(str(n) for n in table.shape)} {parameterization} table, "
+          f"{info['cells_measured_fraction']:.1%} of cells measured, "
+          f"residual vs samples median {info['residual_vs_samples']['median']:.2%}")
+    return EXIT_OK
+
+
+def _add_resample(sub) -> None:
+    r = sub.add_parser("resample", help="resample cleaned raw samples onto a regular table grid")
+    r.add_argument("file", help="RawSamples .npz (cleaned: flagged samples are left out)")
+    r.add_argument("--grid", required=True,
+                   help="degrees start:stop:step per axis, e.g. theta_i=0:80:5,phi_i=0:360:10,theta_o=0:89:1,"
+                        "phi_o=0:360:2 (or theta_i,theta_o,delta_phi for an isotropic table), or a TOML file")
+    r.add_argument("--out", required=True, help="table file (.exr; .binary or .mbsdf are resampled again)")
+    r.add_argument("--method", choices=("nurbs", "scattered"), default="nurbs",
+                   help="NURBS curves and lofted surfaces (default) or the scattered-data RBF baseline")
+    r.add_argument("--radius", choices=("log", "linear"), default="log",
+                   help="radial coordinate of the lobe surface: log(1 + f/f_s) (default) or f itself")
+    r.add_argument("--workers", type=int, default=None, help="threads (default: all cores)")
+    r.set_defaults(func=cmd_resample)
+
+
 # --- plot -------------------------------------------------------------------------
 
 
@@ -388,6 +427,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_table(sub)
     _add_raw(sub)
+    _add_resample(sub)
     _add_plot(sub)
     _add_device(sub)
     return parser

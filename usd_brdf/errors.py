@@ -22,3 +22,7 @@ class TableFormatError(TableError):
 
 class ModelError(UsdBrdfError):
     """An analytic BRDF model was asked for with an unknown name or bad parameters."""
+
+
+class ResampleError(UsdBrdfError):
+    """Raw samples cannot be resampled onto the requested grid."""

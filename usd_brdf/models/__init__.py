@@ -21,6 +21,7 @@ MODELS: dict[str, Callable[[], BrdfModel]] = {
     "lambert": lambda: Lambert(albedo=0.5),
     "ggx": lambda: GGX(alpha_x=0.2, alpha_y=0.2, f0=0.9),
     "ggx_sharp": lambda: GGX(alpha_x=0.05, alpha_y=0.05, f0=0.9, name="ggx_sharp"),
+    "ggx_alpha_0.1": lambda: GGX(alpha_x=0.1, alpha_y=0.1, f0=0.9, name="ggx_alpha_0.1"),
     "silk_lining": silk_lining,
     "cotton_shirt": cotton_shirt,
     "wool_suit": wool_suit,

@@ -59,6 +59,9 @@ def summarize(table: BrdfTable, albedo: bool = True) -> dict[str, Any]:
     imported = table.provenance.get("import")
     if imported:
         out["import"] = imported
+    resampled = table.provenance.get("resample")
+    if resampled:
+        out["resample"] = resampled
     return out
 
 
@@ -88,6 +91,7 @@ def format_summary(name: str, s: dict[str, Any]) -> str:
     if "confidence" in s:
         c = s["confidence"]
         lines.append(f"  confidence         min {c['min']:.3g}  mean {c['mean']:.3g}  invalid cells {c['invalid_cells']}")
+    lines += _resample_lines(s.get("resample"))
     imp = s.get("import", {})
     if "negative_values" in imp:
         lines.append(f"  negative values    {imp['negative_values']} in the file (min {imp['min_value']:.4g}), "
@@ -102,3 +106,26 @@ def format_summary(name: str, s: dict[str, Any]) -> str:
     if imp.get("skipped_blocks"):
         lines.append(f"  skipped blocks     {', '.join(imp['skipped_blocks'])}")
     return "\n".join(lines)
+
+
+def _resample_lines(r: dict[str, Any] | None) -> list[str]:
+    """The resampling diagnostics stored with a resampled table."""
+    if not r:
+        return []
+    inc = r.get("incident_interpolation", {})
+    lines = [f"  resampled          {r['method']} (radius {r['radius']}) from {r['samples_used']} of "
+             f"{r['samples']} samples, {r['incident_directions']} incident directions, {r['runs']} runs",
+             f"  cells              {r['cells_measured_fraction']:.1%} measured, {r['cells_filled_fraction']:.1%} "
+             f"filled (confidence < 1), mean confidence {r['confidence_mean']:.3f}",
+             f"  residual vs raw    median {r['residual_vs_samples']['median']:.2%}  p95 "
+             f"{r['residual_vs_samples']['p95']:.2%} (noise {r['noise_relative_median']:.2%})"]
+    if inc:
+        loo = "  ".join(f"{k} {v:.2%}" for k, v in inc.get("self_leave_one_out_median", {}).items())
+        lines.append(f"  across incidence   {inc['correspondence']} correspondence (leave-one-out median: {loo})")
+    rows = r.get("albedo_per_incident", [])
+    if rows:
+        lines.append(f"  albedo per wi      max {r['albedo_max']:.4g}; theta_i phi_i (deg): albedo per channel")
+        for row in rows:
+            vals = " ".join(f"{x:.3f}" for x in row["albedo"])
+            lines.append(f"                     {row['theta_i_deg']:5.1f} {row['phi_i_deg']:5.1f}: {vals}")
+    return lines

@@ -1,0 +1,62 @@
+"""Accuracy of a resampled table against a ground-truth BRDF.
+
+``held_out_error``: relative error ``|f_table - f_true| / f_true`` (every channel) at
+seeded random outgoing directions (uniform in solid angle, theta_o <= 80 deg) for
+every measured incident direction: directions the scan never sampled, so the
+figure is the resampling's error, not the fit's. ``leave_one_out``: each measured
+incident direction in turn is dropped, interpolated from the others
+(:class:`IncidentInterpolator`), and compared with the truth there: the error of
+interpolating across incident directions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..frames import spherical_to_direction
+from .incident import IncidentInterpolator, MeasuredIncident
+
+THETA_O_MAX_DEG = 80.0
+
+
+def random_outgoing(rng: np.random.Generator, n: int, theta_max_deg: float = THETA_O_MAX_DEG) -> np.ndarray:
+    """``n`` directions uniform in solid angle with theta_o <= ``theta_max_deg``."""
+    mu = 1.0 - rng.random(n) * (1.0 - np.cos(np.radians(theta_max_deg)))
+    return spherical_to_direction(np.arccos(mu), rng.uniform(0.0, 2.0 * np.pi, n))
+
+
+def relative_error(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    truth = np.asarray(truth, dtype=np.float64)
+    return np.abs(np.asarray(estimate, dtype=np.float64) - truth) / np.maximum(truth, 1e-12)
+
+
+def summary(err: np.ndarray) -> dict:
+    err = np.asarray(err).ravel()
+    return {"median": float(np.median(err)), "p95": float(np.percentile(err, 95)), "n": int(err.size)}
+
+
+def held_out_error(table, model, incidents, n: int = 2000, seed: int = 0) -> np.ndarray:
+    """Relative errors of ``table`` at random outgoing directions for each (theta_i, phi_i) in ``incidents``."""
+    rng = np.random.default_rng(seed)
+    errs = []
+    for theta_i, phi_i in incidents:
+        wo = random_outgoing(rng, n)
+        wi = np.broadcast_to(spherical_to_direction(theta_i, phi_i), wo.shape)
+        errs.append(relative_error(table.eval(wi, wo), model.eval(wi, wo)).ravel())
+    return np.concatenate(errs)
+
+
+def leave_one_out(measured: list[MeasuredIncident], model, n: int = 2000, seed: int = 0,
+                  keep=lambda m: True, correspondence: str = "half-vector") -> np.ndarray:
+    """Relative errors at each measured incident direction interpolated from all the others."""
+    rng = np.random.default_rng(seed)
+    errs = []
+    for k, m in enumerate(measured):
+        if not keep(m):
+            continue
+        interp = IncidentInterpolator(measured[:k] + measured[k + 1:], correspondence)
+        wo = random_outgoing(rng, n)
+        f, _ = interp.eval(m.theta_i, m.phi_i, wo)
+        wi = np.broadcast_to(spherical_to_direction(m.theta_i, m.phi_i), wo.shape)
+        errs.append(relative_error(f, model.eval(wi, wo)).ravel())
+    return np.concatenate(errs) if errs else np.zeros(0)
