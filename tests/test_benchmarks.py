@@ -6,6 +6,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from tests.conftest import REPO
 
 
@@ -34,3 +36,18 @@ def test_acquire_benchmark_reports_its_shares():
     shares = result["share_waiting_for_device"] + result["share_journal_fsync"] + result["share_driver"]
     assert abs(shares - 1.0) < 0.01
     assert result["retries"] == 0
+
+
+def test_resample_benchmark_reports_both_methods():
+    out = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "bench_resample.py"), "--quick", "--materials", "cotton_shirt"],
+        capture_output=True, text=True, check=True, cwd=REPO, timeout=900,
+    )
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    row = result["accuracy"]["cotton_shirt"]
+    for method in ("nurbs", "scattered"):
+        for kind in ("held_out", "leave_one_out", "random_incident"):
+            assert 0.0 <= row[method][kind]["median"] <= row[method][kind]["p95"]
+    assert row["nurbs"]["held_out"]["median"] <= 0.02
+    speed = result["speed"]
+    assert speed["scattered_over_nurbs"] == pytest.approx(speed["scattered_seconds"] / speed["nurbs_seconds"], rel=0.02)

@@ -96,3 +96,57 @@ def test_console_script_exit_codes_and_debug(tmp_path):
     assert bad.stderr.strip().splitlines() == [f"usd-brdf: error: {tmp_path / 'none.exr'}: no such file"]
     dbg = subprocess.run(cmd + ["--debug", "table", "info", str(tmp_path / "none.exr")], capture_output=True, text=True)
     assert dbg.returncode != 0 and "Traceback" in dbg.stderr
+
+
+# --- resample ------------------------------------------------------------------------
+
+
+def _small_raw(tmp_path):
+    from usd_brdf.raw import write_raw_npz
+    from tests.resample.helpers import cleaned_scan
+
+    raw, _ = cleaned_scan("cotton_shirt", [(0.0, 0.0), (30.0, 0.0), (30.0, 180.0)], step=5.0, planes=list(range(0, 360, 30)))
+    path = tmp_path / "clean.npz"
+    write_raw_npz(raw, path)
+    return path
+
+
+def test_resample_writes_a_table_with_its_diagnostics(capsys, tmp_path):
+    raw = _small_raw(tmp_path)
+    out = tmp_path / "t.exr"
+    code, text, err = run(capsys, "resample", raw, "--grid", "theta_i=0:30:30,phi_i=0:360:180,theta_o=0:88:2,"
+                          "phi_o=0:360:6", "--out", out, "--workers", "2")
+    assert code == EXIT_OK, err
+    assert "2 x 2 x 45 x 60 incidentOutgoing table" in text
+    table = read_table(out)
+    r = table.provenance["resample"]
+    assert r["method"] == "nurbs" and r["raw_file"] == "clean.npz" and len(r["raw_sha256"]) == 64
+    code, text, _ = run(capsys, "table", "info", out, "--no-albedo")
+    for expected in ("resampled          nurbs", "measured", "filled", "residual vs raw", "albedo per wi",
+                     "correspondence"):
+        assert expected in text, expected
+
+
+def test_resample_isotropic_and_scattered(capsys, tmp_path):
+    raw = _small_raw(tmp_path)
+    out = tmp_path / "iso.exr"
+    code, _, err = run(capsys, "resample", raw, "--grid", "theta_i=0:30:15,theta_o=0:88:4,delta_phi=0:180:10",
+                       "--out", out, "--method", "scattered")
+    assert code == EXIT_OK, err
+    table = read_table(out)
+    assert table.parameterization == "incidentOutgoingIsotropic" and table.shape == (3, 23, 19)
+    assert table.provenance["resample"]["method"] == "scattered"
+
+
+def test_resample_bad_input_is_one_line_and_writes_nothing(capsys, tmp_path):
+    raw = _small_raw(tmp_path)
+    out = tmp_path / "t.exr"
+    code, _, err = run(capsys, "resample", raw, "--grid", "theta_i=0:30:30,phi_i=0:360:180", "--out", out)
+    assert code == EXIT_BAD_INPUT and "axes expected one of" in err and len(err.strip().splitlines()) == 1
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    code, _, err = run(capsys, "resample", bad, "--grid", "theta_i=0:30:30,phi_i=0:360:180,theta_o=0:88:2,"
+                       "phi_o=0:360:6", "--out", out)
+    assert code == EXIT_BAD_INPUT and "bad.npz" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists() and list(tmp_path.iterdir()) == sorted(tmp_path.iterdir()) and \
+        {p.name for p in tmp_path.iterdir()} == {"clean.npz", "bad.npz"}

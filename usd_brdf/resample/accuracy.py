@@ -6,7 +6,8 @@ every measured incident direction: directions the scan never sampled, so the
 figure is the resampling's error, not the fit's. ``leave_one_out``: each measured
 incident direction in turn is dropped, interpolated from the others
 (:class:`IncidentInterpolator`), and compared with the truth there: the error of
-interpolating across incident directions.
+interpolating across incident directions. ``random_incident_error``: random
+incident *and* outgoing directions, what a renderer's lookups see.
 """
 
 from __future__ import annotations
@@ -60,3 +61,23 @@ def leave_one_out(measured: list[MeasuredIncident], model, n: int = 2000, seed: 
         wi = np.broadcast_to(spherical_to_direction(m.theta_i, m.phi_i), wo.shape)
         errs.append(relative_error(f, model.eval(wi, wo)).ravel())
     return np.concatenate(errs) if errs else np.zeros(0)
+
+
+def random_incident_error(interp: IncidentInterpolator, model, n_wi: int = 40, n_wo: int = 1500,
+                          seed: int = 0) -> np.ndarray:
+    """Relative errors at seeded random incident directions inside the measured theta_i range.
+
+    Directions the scan never lit: the error of a render's lookups, interpolation
+    across incidence and outgoing resampling together.
+    """
+    rng = np.random.default_rng(seed)
+    top = float(interp.ring_theta.max())
+    errs = []
+    for _ in range(n_wi):
+        theta = float(np.arccos(1.0 - rng.random() * (1.0 - np.cos(top))))
+        phi = float(rng.uniform(0.0, 2.0 * np.pi))
+        wo = random_outgoing(rng, n_wo)
+        f, _ = interp.eval(theta, phi, wo)
+        wi = np.broadcast_to(spherical_to_direction(theta, phi), wo.shape)
+        errs.append(relative_error(f, model.eval(wi, wo)).ravel())
+    return np.concatenate(errs)

@@ -31,7 +31,8 @@ table. Corresponding directions below the horizon read the grazing row.
 Beyond the measured range of theta_i the outermost ring is used. The coverage
 confidence is interpolated with the same weights, times ``min(1, spacing / d)``,
 ``d`` the angle to the nearest measured incident direction and ``spacing`` the
-half-diagonal of the incident sampling (1 between measured directions, < 1 beyond).
+half-diagonal of the incident sampling (1 between measured directions), and at most
+``(ring step / 2) / (theta_i - outermost ring)`` beyond the measured theta_i range.
 """
 
 from __future__ import annotations
@@ -243,7 +244,8 @@ class IncidentInterpolator:
         wi = spherical_to_direction(theta, phi)
         d = float(np.arccos(np.clip(self.wi @ wi, -1.0, 1.0)).min())
         spacing = 0.5 * np.hypot(self.ring_step, self.azimuth_step * np.sin(theta))
-        return min(1.0, spacing / max(d, 1e-12))
+        beyond = theta - float(self.ring_theta.max())
+        return min(1.0, spacing / max(d, 1e-12), 0.5 * self.ring_step / max(beyond, 1e-12))
 
 
 def self_leave_one_out(measured: list[MeasuredIncident], correspondence: str, n: int = 1000,

@@ -66,14 +66,17 @@ class IncidentScan:
         ``min(1, spacing(theta_o) / d)`` with ``d`` the angle to the nearest valid
         sample: 1 wherever the scan sampled at its regular density, falling off as
         1/d inside holes (the retro-reflection blind spot, missing runs, excluded
-        samples, grazing angles beyond the last sample).
+        samples). Beyond the highest theta_o the scan reached (grazing angles, which
+        the fit extrapolates) it is also at most ``(theta_step / 2) / (theta_o - top)``.
         """
         tree = cKDTree(self.wo)
         chord, _ = tree.query(np.asarray(wo, dtype=np.float64), k=1)
         d = 2.0 * np.arcsin(np.clip(chord / 2.0, 0.0, 1.0))
         theta = np.arccos(np.clip(np.asarray(wo)[:, 2], -1.0, 1.0))
-        reg = self.spacing(theta)
-        return np.minimum(1.0, reg / np.maximum(d, 1e-12)).astype(np.float32)
+        conf = np.minimum(1.0, self.spacing(theta) / np.maximum(d, 1e-12))
+        beyond = theta - self.theta_o.max()
+        conf = np.minimum(conf, 0.5 * self.theta_step / np.maximum(beyond, 1e-12))
+        return conf.astype(np.float32)
 
 
 def prepare_scan(samples: RawSamples, where: str = "raw samples") -> list[IncidentScan]:
