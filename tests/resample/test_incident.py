@@ -40,12 +40,11 @@ def test_weights_are_bilinear_and_sum_to_one():
 
 
 @pytest.mark.parametrize("name", sorted(CORRESPONDENCES))
-def test_every_correspondence_is_exact_for_a_lambertian_and_at_measured_directions(name, rng):
+def test_correspondences_are_exact_for_a_lambertian_and_at_measured_directions(name, rng):
     lam = IncidentInterpolator(exact_incidents(get_model("lambert")), name)
     wo = accuracy.random_outgoing(rng, 500)
     f, conf = lam.eval(np.radians(33.0), np.radians(71.0), wo)
-    expected = 1.0 if name != "microfacet" else None
-    if expected is not None:
+    if name != "microfacet":          # its foreshortening factor is for microfacet lobes, not constants
         assert np.allclose(f, get_model("lambert").eval(wo, wo))
     assert np.allclose(conf, 1.0)
     silk = get_model("silk_lining")
@@ -79,7 +78,7 @@ def test_the_highlight_moves_with_the_incident_direction():
     assert crossfade[:, 0].max() < 0.75 * truth[:, 0].max()     # the ghosting this avoids
 
 
-@pytest.mark.parametrize("material, expected", [("cotton_shirt", "mirror"), ("wool_suit", "mirror"),
+@pytest.mark.parametrize("material, expected", [("cotton_shirt", "mirror"), ("wool_suit", "retro"),
                                                 ("ggx_alpha_0.1", "microfacet"), ("silk_lining", "microfacet")])
 def test_the_correspondence_is_chosen_from_the_data(material, expected):
     model = get_model(material)

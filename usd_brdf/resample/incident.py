@@ -10,13 +10,15 @@ weights in (theta_i, phi_i): between the two rings of measured theta_i that brac
 ``wi`` and, on each ring, the two measured azimuths that bracket phi_i. ``wo_k`` is
 the outgoing direction that *corresponds* to ``wo`` for ``wi_k`` (``s_k`` a factor
 carried with it), so that a lobe moves continuously with the incident direction
-instead of cross-fading two lobes in place (two half-bright highlights). Three
+instead of cross-fading two lobes in place (two half-bright highlights). Four
 correspondences:
 
 - ``mirror``: ``wo_k = R wo``, the rotation that carries the mirror direction of
   ``wi`` onto that of ``wi_k`` (a tilt in the plane of incidence, then a turn about
   the normal). Exact across azimuth for isotropic materials; measure-preserving, so
-  diffuse and retro-reflective materials keep their energy.
+  diffuse materials keep their energy.
+- ``retro``: the rotation carrying ``wi`` itself onto ``wi_k``: a retro-reflection
+  lobe (wool, dusty and velvety fabrics) follows the light; measure-preserving too.
 - ``half-vector``: ``wo_k = 2 (h . wi_k) h - wi_k``, the same half vector ``h`` in
   the material frame: anisotropic highlights, tied to the threads, stay put.
 - ``microfacet``: the half-vector correspondence with ``s_k = cos(theta_ik)
@@ -141,7 +143,17 @@ def microfacet_correspondence(theta, phi, theta_k, phi_k, wo: np.ndarray):
     return wo_k, num / np.maximum(den, 1e-6)
 
 
-def mirror_correspondence(theta, phi, theta_k, phi_k, wo: np.ndarray) -> np.ndarray:
+def _tilt_turn(alpha: float, phi: float, phi_k: float, wo: np.ndarray) -> np.ndarray:
+    """``wo`` tilted by ``alpha`` about the axis (-sin phi, cos phi, 0), then turned by ``phi_k - phi``."""
+    ax = np.array([-np.sin(phi), np.cos(phi), 0.0])
+    K = np.array([[0.0, -ax[2], ax[1]], [ax[2], 0.0, -ax[0]], [-ax[1], ax[0], 0.0]])
+    tilt = np.eye(3) + np.sin(alpha) * K + (1.0 - np.cos(alpha)) * (K @ K)
+    g = phi_k - phi
+    turn = np.array([[np.cos(g), -np.sin(g), 0.0], [np.sin(g), np.cos(g), 0.0], [0.0, 0.0, 1.0]])
+    return wo @ (turn @ tilt).T
+
+
+def mirror_correspondence(theta, phi, theta_k, phi_k, wo: np.ndarray):
     """``wo_k = R wo``, ``R`` carrying the mirror direction of ``wi`` onto that of ``wi_k``.
 
     A tilt by ``theta - theta_k`` in the plane of incidence of ``wi``, then a turn by
@@ -149,17 +161,18 @@ def mirror_correspondence(theta, phi, theta_k, phi_k, wo: np.ndarray) -> np.ndar
     """
     if theta_k < np.radians(RING_TOLERANCE_DEG):
         phi_k = phi
-    alpha = theta - theta_k
-    ax = np.array([-np.sin(phi), np.cos(phi), 0.0])
-    K = np.array([[0.0, -ax[2], ax[1]], [ax[2], 0.0, -ax[0]], [-ax[1], ax[0], 0.0]])
-    tilt = np.eye(3) + np.sin(alpha) * K + (1.0 - np.cos(alpha)) * (K @ K)
-    g = phi_k - phi
-    turn = np.array([[np.cos(g), -np.sin(g), 0.0], [np.sin(g), np.cos(g), 0.0], [0.0, 0.0, 1.0]])
-    return wo @ (turn @ tilt).T, None
+    return _tilt_turn(theta - theta_k, phi, phi_k, wo), None
+
+
+def retro_correspondence(theta, phi, theta_k, phi_k, wo: np.ndarray):
+    """``wo_k = R wo``, ``R`` carrying ``wi`` itself onto ``wi_k``: retro-reflection lobes move with the light."""
+    if theta_k < np.radians(RING_TOLERANCE_DEG):
+        phi_k = phi
+    return _tilt_turn(theta_k - theta, phi, phi_k, wo), None
 
 
 CORRESPONDENCES = {"half-vector": half_vector_correspondence, "microfacet": microfacet_correspondence,
-                   "mirror": mirror_correspondence}
+                   "mirror": mirror_correspondence, "retro": retro_correspondence}
 
 
 class IncidentInterpolator:
@@ -250,34 +263,40 @@ class IncidentInterpolator:
 
 def self_leave_one_out(measured: list[MeasuredIncident], correspondence: str, n: int = 1000,
                        seed: int = 0) -> float:
-    """Median relative error of re-predicting measured directions from the others.
+    """How well ``correspondence`` re-predicts measured directions from the others.
 
-    No ground truth is needed. Two kinds of hold-out are pooled: each measured
-    direction off the pole and inside the theta_i range, predicted from all the
-    others (interpolation across azimuth), and each interior ring of theta_i,
-    predicted from the rings around it (interpolation across theta_i). Predictions
-    are compared at ``n`` seeded nodes (theta_o <= 80 deg) of the held-out
-    direction's own grid with what the method read there.
+    No ground truth is needed. Two kinds of hold-out: each measured direction off the
+    pole and inside the theta_i range predicted from all the others (interpolation
+    across azimuth), and each interior ring of theta_i predicted from the rings around
+    it (interpolation across theta_i). Predictions are compared at ``n`` seeded nodes
+    (theta_o <= 80 deg) of the held-out direction's own grid with what the method read
+    there. Returns the mean over the two kinds of their median relative error, so that
+    neither kind outvotes the other.
     """
     rng = np.random.default_rng(seed)
     full = IncidentInterpolator(measured, correspondence)
     top = full.ring_theta.max() - 1e-6
-    held = [[k] for k, m in enumerate(measured) if np.radians(RING_TOLERANCE_DEG) <= m.theta_i < top]
-    held += [ring for j, ring in enumerate(full.rings) if 0 < j < len(full.rings) - 1]
-    errs = []
-    for out in held:
-        rest = [m for k, m in enumerate(measured) if k not in out]
-        others = IncidentInterpolator(rest, correspondence)
-        for k in out:
-            m = measured[k]
-            jt = rng.integers(0, len(m.theta_o), n)
-            jp = rng.integers(0, len(m.phi_o), n)
-            keep = m.theta_o[jt] <= np.radians(80.0)
-            jt, jp = jt[keep], jp[keep]
-            f, _ = others.eval(m.theta_i, m.phi_i, spherical_to_direction(m.theta_o[jt], m.phi_o[jp]))
-            ref = m.values[jt, jp]
-            errs.append((np.abs(f - ref) / np.maximum(ref, 1e-12)).ravel())
-    return float(np.median(np.concatenate(errs))) if errs else 0.0
+    kinds = {
+        "azimuth": [[k] for k, m in enumerate(measured) if np.radians(RING_TOLERANCE_DEG) <= m.theta_i < top],
+        "theta": [ring for j, ring in enumerate(full.rings) if 0 < j < len(full.rings) - 1],
+    }
+    medians = []
+    for held in kinds.values():
+        errs = []
+        for out in held:
+            others = IncidentInterpolator([m for k, m in enumerate(measured) if k not in out], correspondence)
+            for k in out:
+                m = measured[k]
+                jt = rng.integers(0, len(m.theta_o), n)
+                jp = rng.integers(0, len(m.phi_o), n)
+                keep = m.theta_o[jt] <= np.radians(80.0)
+                jt, jp = jt[keep], jp[keep]
+                f, _ = others.eval(m.theta_i, m.phi_i, spherical_to_direction(m.theta_o[jt], m.phi_o[jp]))
+                ref = m.values[jt, jp]
+                errs.append((np.abs(f - ref) / np.maximum(ref, 1e-12)).ravel())
+        if errs:
+            medians.append(float(np.median(np.concatenate(errs))))
+    return float(np.mean(medians)) if medians else 0.0
 
 
 def choose_correspondence(measured: list[MeasuredIncident]) -> tuple[str, dict[str, float]]:

@@ -10,9 +10,10 @@ of the channel's median at that incident direction: the same radial surface with
 radius compressed, so that a lobe spanning decades is lofted without ringing (see
 docs/resampling.md for the measured difference). The steps:
 
-1. **Pole.** All runs meet at theta_o = 0. Its radius is a weighted least-squares
-   quadric in ``(x, y) = sin(theta_o) (cos phi_o, sin phi_o)`` over the samples near
-   the pole, so it is defined even when the blind spot hides the pole (theta_i = 0).
+1. **Pole.** All runs meet at theta_o = 0. Its radius is read by smoothing splines
+   along the diameters through the pole (a run and the run opposite it), so it is
+   interpolated across the blind spot when that hides the pole (theta_i = 0); without
+   opposite runs, a weighted least-squares quadric in ``(x, y)`` near the pole.
 2. **Curves.** Per run, FITPACK's parametric smoothing spline (``splprep``, cubic,
    parameter theta_o) through the pole point and the run's samples, weighted by
    ``1 / sigma_r`` (the samples' uncertainty carried through ``r``), with smoothing
@@ -38,7 +39,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.interpolate import make_interp_spline, splev, splprep
+from scipy.interpolate import UnivariateSpline, make_interp_spline, splev, splprep
 
 from ..errors import ResampleError
 from ..frames import spherical_to_direction
@@ -48,7 +49,8 @@ from .scan import IncidentScan
 K = 3
 RADII = ("log", "linear")
 POLE_WEIGHT = 100.0            # the pole point's weight, relative to the heaviest sample
-POLE_RADIUS_DEG = 15.0         # samples within this of the pole fix the pole's radius
+POLE_RADIUS_DEG = 15.0         # without opposite runs, samples within this of the pole fix its radius
+MIN_ARC = 4                    # samples per half of a diameter through the pole
 STATION_DEG = 1.0              # theta_o spacing of the loft's stations (finer if the scan is)
 
 
@@ -148,6 +150,44 @@ def _stations(scan: IncidentScan) -> np.ndarray:
 
 
 def _pole_radius(scan: IncidentScan, r: np.ndarray, sigma_r: np.ndarray) -> float:
+    """The radius at the pole: the median over diameters, else a quadric (:func:`_pole_quadric`).
+
+    A run at phi_o and the run opposite it (phi_o + 180 deg) are one arc through the
+    pole. A smoothing spline along that arc (signed theta_o, weights 1/sigma_r,
+    s = m) reads the pole by *interpolation*, across the blind spot if it hides the
+    pole, instead of extrapolating from one side.
+    """
+    estimates = []
+    for run in scan.runs:
+        if np.degrees(run.phi_o) % 360.0 >= 180.0 - 1e-6:
+            continue
+        opposite = _opposite(scan, run)
+        if opposite is None:
+            continue
+        s_arc = np.concatenate([-scan.theta_o[opposite.index][::-1], scan.theta_o[run.index]])
+        idx = np.concatenate([opposite.index[::-1], run.index])
+        near = np.abs(s_arc) <= np.pi / 2
+        s_arc, idx = s_arc[near], idx[near]
+        if len(idx) < 2 * MIN_ARC:
+            continue
+        order = np.argsort(s_arc, kind="stable")
+        s_arc, idx = _strictly_increasing(s_arc[order]), idx[order]
+        spline = UnivariateSpline(s_arc, r[idx], w=1.0 / sigma_r[idx], k=K, s=float(len(idx)))
+        estimates.append(float(spline(0.0)))
+    if estimates:
+        return float(max(np.median(estimates), 0.0))
+    return _pole_quadric(scan, r, sigma_r)
+
+
+def _opposite(scan: IncidentScan, run):
+    """The run within 2 deg of ``run.phi_o + 180 deg``, or None."""
+    target = (run.phi_o + np.pi) % (2.0 * np.pi)
+    best = min(scan.runs, key=lambda o: abs((o.phi_o - target + np.pi) % (2.0 * np.pi) - np.pi))
+    gap = abs((best.phi_o - target + np.pi) % (2.0 * np.pi) - np.pi)
+    return best if gap <= np.radians(2.0) else None
+
+
+def _pole_quadric(scan: IncidentScan, r: np.ndarray, sigma_r: np.ndarray) -> float:
     """Weighted least-squares quadric in (x, y) through the samples nearest the pole, at (0, 0)."""
     limit = max(np.radians(POLE_RADIUS_DEG), 4.0 * scan.theta_step)
     near = np.flatnonzero(scan.theta_o <= limit)
