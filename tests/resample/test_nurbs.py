@@ -124,3 +124,19 @@ def test_too_few_runs_is_a_clear_error():
     raw, _ = cleaned_scan("lambert", [(20.0, 0.0)], defects=CLEAN, planes=[0.0, 180.0])
     with pytest.raises(ResampleError, match=r"theta_i=20.0 .* needs 3 runs .* found 2"):
         nurbs.resample_incident(prepare_scan(raw)[0], np.array([[0, 0, 1.0]]))
+
+
+def test_runs_of_different_lengths():
+    # half the runs stop at 55 deg (excluded by hand beyond): the fit uses what each run has
+    raw, _ = cleaned_scan("wool_suit", [(30.0, 0.0)], defects=Defects(noise=0.01, outlier_rate=0.0))
+    short = (np.round(np.degrees(raw.phi_o)) % 20 == 10) & (raw.theta_o > np.radians(55.0))
+    scan = prepare_scan(raw.with_flags(raw.flags | np.where(short, int(Flag.MANUAL_EXCLUDED), 0).astype(np.uint32)))[0]
+    lengths = {len(run.index) for run in scan.runs}
+    assert min(lengths) <= 23 and max(lengths) == 35          # 0-55 deg against 0-85 deg, 2.5 deg steps
+    wo, _ = _grid(2.0, 5.0)
+    f, diag = nurbs.resample_incident(scan, wo)
+    assert np.all(np.isfinite(f)) and min(diag["converged"]) == 1.0
+    truth = get_model("wool_suit").eval(np.broadcast_to(scan.wi, wo.shape), wo)
+    keep = wo[:, 2] > np.cos(np.radians(80))
+    err = np.abs(f[keep] / truth[keep] - 1)
+    assert np.median(err) < 0.01 and np.percentile(err, 95) < 0.05

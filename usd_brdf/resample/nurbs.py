@@ -19,9 +19,10 @@ docs/resampling.md for the measured difference). The steps:
    ``1 / sigma_r`` (the samples' uncertainty carried through ``r``), with smoothing
    ``s = m``, the expected weighted residual of ``m`` points with that noise
    (Dierckx's rule), so the smoothing comes from the noise level.
-3. **Loft.** Each curve is read at common theta_o stations from 0 to 90 deg (beyond a
-   run's last sample the radius is held and the point follows the run's plane to
-   the horizon); the stations are interpolated by a cubic B-spline in theta_o and
+3. **Loft.** Each curve is read at common theta_o stations from 0 to 90 deg. Beyond
+   a run's last sample, a station takes its radius from the runs that do reach it
+   (periodic linear interpolation in azimuth), or, where none does (grazing angles
+   beyond the whole scan), the run's last radius is held along its plane; the stations are interpolated by a cubic B-spline in theta_o and
    then a periodic cubic B-spline across the runs' azimuths: a surface closed in
    phi_o whose first row of control points is the pole, so it is correct through it.
 4. **Rays.** For every outgoing grid direction ``d``, Embree brackets the hit of the
@@ -99,6 +100,10 @@ def resample_incident(scan: IncidentScan, wo: np.ndarray, radius: str = "log") -
     diag = {"fit_chi2": [], "converged": []}
     n_u, n_v = 4 * len(scan.runs), 2 * len(_stations(scan))
     for c in range(scan.values.shape[1]):
+        if not np.any(scan.values[:, c] > 0):      # a black channel: no lobe to loft
+            out[:, c] = 0.0
+            diag["converged"].append(1.0)
+            continue
         surf = loft_channel(scan, c, radius)
         t, ok = intersect_rays(surf.tu, surf.tv, surf.P, K, wo, n_u, n_v)
         out[:, c] = surf.radius.inverse(t)
@@ -116,12 +121,13 @@ def loft_channel(scan: IncidentScan, c: int, radius: str = "log") -> Lofted:
     sigma_r = np.maximum(sigma * rad.slope(f), 1e-12)
     r_pole = _pole_radius(scan, r, sigma_r)
     stations = _stations(scan)
-    rows, chi2 = [], []
+    rows, chi2, last = [], [], []
     for run in scan.runs:
-        pts, x2 = _run_curve(scan, run, r, sigma_r, r_pole, stations)
+        pts, x2, end = _run_curve(scan, run, r, sigma_r, r_pole, stations)
         rows.append(pts)
         chi2.append(x2)
-    Q = np.stack(rows)                                   # (runs, stations, 3)
+        last.append(end)
+    Q = _fill_short_runs(np.stack(rows), stations, np.array(last), np.array([run.phi_o for run in scan.runs]))
     along = make_interp_spline(stations, Q, k=K, axis=1)
     C = np.moveaxis(along.c, 0, 1)                       # (runs, n_v, 3)
     tu, M = _periodic_operator(tuple(run.phi_o for run in scan.runs))
@@ -141,6 +147,25 @@ def _periodic_operator(phi: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
     across = make_interp_spline(np.concatenate([phi, [phi[0] + 2.0 * np.pi]]), np.concatenate([eye, eye[:1]]),
                                 k=K, bc_type="periodic", axis=0)
     return np.ascontiguousarray(across.t), np.ascontiguousarray(across.c)
+
+
+def _fill_short_runs(Q: np.ndarray, stations: np.ndarray, last: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Stations beyond a run's last sample, taken from the runs that reach them.
+
+    ``Q`` is (runs, stations, 3). Where some runs reach a station and others stop
+    short of it, the short runs' radius there is interpolated (periodic, linear in
+    azimuth) from the runs that reach it; where no run reaches it, each run keeps
+    its own radius held from its last sample.
+    """
+    covered = stations[None, :] <= last[:, None] + 1e-9
+    Q = Q.copy()
+    rho = np.linalg.norm(Q, axis=2)
+    for j in np.flatnonzero(~covered.all(axis=0) & covered.any(axis=0)):
+        have = covered[:, j]
+        miss = ~have
+        rho_j = np.interp(phi[miss], phi[have], rho[have, j], period=2.0 * np.pi)
+        Q[miss, j] = rho_j[:, None] * spherical_to_direction(np.full(miss.sum(), stations[j]), phi[miss])
+    return Q
 
 
 def _stations(scan: IncidentScan) -> np.ndarray:
@@ -204,7 +229,7 @@ def _pole_quadric(scan: IncidentScan, r: np.ndarray, sigma_r: np.ndarray) -> flo
 
 
 def _run_curve(scan: IncidentScan, run, r, sigma_r, r_pole: float, stations: np.ndarray):
-    """The run's smoothing curve read at ``stations``: ``(len(stations), 3)`` and its chi^2."""
+    """The run's smoothing curve read at ``stations``: ``(len(stations), 3)``, its chi^2, its last theta_o."""
     idx = run.index
     theta = scan.theta_o[idx]
     keep = theta > np.radians(1.0)            # samples at the pole already fixed the pole point
@@ -229,7 +254,7 @@ def _run_curve(scan: IncidentScan, run, r, sigma_r, r_pole: float, stations: np.
         hold = np.linalg.norm(end)
         beyond = stations[~inside]
         out[~inside] = hold * spherical_to_direction(beyond, np.full_like(beyond, run.phi_o))
-    return out, float(fp) / m
+    return out, float(fp) / m, float(last)
 
 
 def _strictly_increasing(theta: np.ndarray) -> np.ndarray:

@@ -46,14 +46,17 @@ def resample(samples: RawSamples, parameterization: str, axes: tuple[Axis, ...],
     values, conf = fill_table(interp, parameterization, axes, workers, progress)
     table = BrdfTable(parameterization, axes, values, samples.channels, samples.color_space, confidence=conf,
                       provenance={"raw": dict(samples.provenance)})
-    info = {"method": method, "radius": radius, "incident_interpolation": {"weights": "bilinear in theta_i, phi_i",
-                                                        "correspondence": correspondence,
-                                                        "self_leave_one_out_median": loo},
-            "samples": len(samples), "samples_used": int(sum(len(s.wo) for s in scans)),
-            "samples_excluded": int(sum(s.n_excluded for s in scans)), "incident_directions": len(scans),
-            "runs": int(sum(len(s.runs) for s in scans)), **fit}
-    info.update(diagnostics(table, scans))
+    info = {"method": method, "radius": radius,
+            "incident_interpolation": {"weights": "bilinear in theta_i, phi_i", "correspondence": correspondence,
+                                       "self_leave_one_out_score": loo},
+            **_inputs(samples, scans), **fit, **diagnostics(table, scans)}
     return table.replace(provenance={**table.provenance, "resample": info})
+
+
+def _inputs(samples: RawSamples, scans: list[IncidentScan]) -> dict:
+    return {"samples": len(samples), "samples_used": int(sum(len(s.wo) for s in scans)),
+            "samples_excluded": int(sum(s.n_excluded for s in scans)), "incident_directions": len(scans),
+            "runs": int(sum(len(s.runs) for s in scans))}
 
 
 def outgoing_grid(parameterization: str, axes: tuple[Axis, ...], phi_i: float) -> tuple[np.ndarray, np.ndarray]:
@@ -86,8 +89,9 @@ def measure_incidents(scans: list[IncidentScan], parameterization, axes, method,
     diags = [d for _, d in results]
     fit = {}
     if diags and "fit_chi2" in diags[0]:
-        fit["curve_fit_chi2_mean"] = float(np.mean([np.mean(d["fit_chi2"]) for d in diags]))
-        fit["newton_converged"] = float(np.mean([np.mean(d["converged"]) for d in diags]))
+        chi2 = [x for d in diags for x in d["fit_chi2"]]
+        fit["curve_fit_chi2_mean"] = float(np.mean(chi2)) if chi2 else None
+        fit["newton_converged"] = float(np.mean([x for d in diags for x in d["converged"]]))
     return measured, fit
 
 

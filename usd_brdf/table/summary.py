@@ -119,9 +119,12 @@ def _resample_lines(r: dict[str, Any] | None) -> list[str]:
              f"filled (confidence < 1), mean confidence {r['confidence_mean']:.3f}",
              f"  residual vs raw    median {r['residual_vs_samples']['median']:.2%}  p95 "
              f"{r['residual_vs_samples']['p95']:.2%} (noise {r['noise_relative_median']:.2%})"]
+    if r.get("curve_fit_chi2_mean") is not None:
+        lines.append(f"  surface fits       chi^2 per point {r['curve_fit_chi2_mean']:.3f} (1 = at the noise level), "
+                     f"Newton converged {r['newton_converged']:.1%}")
     if inc:
-        loo = "  ".join(f"{k} {v:.2%}" for k, v in inc.get("self_leave_one_out_median", {}).items())
-        lines.append(f"  across incidence   {inc['correspondence']} correspondence (leave-one-out median: {loo})")
+        loo = "  ".join(f"{k} {v:.2%}" for k, v in inc.get("self_leave_one_out_score", {}).items())
+        lines.append(f"  across incidence   {inc['correspondence']} correspondence (leave-one-out score: {loo})")
     rows = r.get("albedo_per_incident", [])
     if rows:
         lines.append(f"  albedo per wi      max {r['albedo_max']:.4g}; theta_i phi_i (deg): albedo per channel")
