@@ -112,12 +112,13 @@ def prepare_scan(samples: RawSamples, where: str = "raw samples") -> list[Incide
 
 
 def _sigma(samples: RawSamples, usable: np.ndarray, where: str) -> np.ndarray:
-    """Per-sample uncertainty: the device's, else estimated from the scatter along runs."""
+    """Per-sample uncertainty: the device's where it is finite and >= 0, else estimated from the scatter."""
     f = np.abs(samples.values)
-    if samples.sigma is not None:
-        sigma = np.asarray(samples.sigma, dtype=np.float64)
-    else:
-        sigma = estimate_relative_noise(samples, usable, where) * f
+    sigma = None if samples.sigma is None else np.asarray(samples.sigma, dtype=np.float64)
+    unusable = None if sigma is None else ~(np.isfinite(sigma) & (sigma >= 0))
+    if sigma is None or np.any(unusable[usable]):
+        estimate = estimate_relative_noise(samples, usable, where) * f
+        sigma = estimate if sigma is None else np.where(unusable, estimate, sigma)
     return np.maximum(sigma, SIGMA_FLOOR * f + 1e-12)
 
 
