@@ -1,0 +1,51 @@
+"""USD: the usdBrdf schema plugin and the UsdBrdfMeasured shader definition.
+
+:func:`register` makes both known to the process. It must run before the first
+stage opens: USD builds its schema registry once, on first use, and never adds to
+it afterwards (:func:`register` checks, and says so if it was too late).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+from ..errors import UsdBrdfError
+
+SCHEMA_NAME = "MeasuredBrdfAPI"
+SHADER_ID = "UsdBrdfMeasured"
+
+
+class UsdError(UsdBrdfError):
+    """A USD asset, layer or schema registration is not as it must be."""
+
+
+def plugin_dir() -> Path:
+    """The folder holding the schema's plugInfo.json (repository layout or installed package)."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here.parents[1] / "schemas" / "usdBrdf", here.parent / "schemas" / "usdBrdf"):
+        if (candidate / "plugInfo.json").is_file():
+            return candidate
+    raise UsdError(f"usdBrdf schema plugin: plugInfo.json not found beside {here}")
+
+
+@lru_cache(maxsize=1)
+def register() -> Path:
+    """Register the schema plugin and the shader definition; returns the plugin folder."""
+    from pxr import Plug, Sdr, Usd, UsdShade
+
+    folder = plugin_dir()
+    Plug.Registry().RegisterPlugins(str(folder))
+    if not Usd.SchemaRegistry().FindAppliedAPIPrimDefinition(SCHEMA_NAME):
+        raise UsdError(f"{folder / 'plugInfo.json'}: {SCHEMA_NAME} is not in USD's schema registry; "
+                       "usd_brdf.usd.register() must run before the first stage is opened")
+    registry = Sdr.Registry()
+    if not registry.GetShaderNodeByIdentifier(SHADER_ID):
+        path = folder / "shaders" / f"{SHADER_ID}.usda"
+        stage = Usd.Stage.Open(str(path))
+        shader = UsdShade.Shader(stage.GetPrimAtPath(f"/{SHADER_ID}")) if stage else None
+        if not shader:
+            raise UsdError(f"{path}: no Shader prim /{SHADER_ID}")
+        for result in UsdShade.ShaderDefUtils.GetDiscoveryResults(shader, str(path)):
+            registry.AddDiscoveryResult(result)
+    return folder
