@@ -250,6 +250,23 @@ def _add_resample(sub) -> None:
     r.set_defaults(func=cmd_resample)
 
 
+# --- env --------------------------------------------------------------------------
+
+
+def cmd_env(args: argparse.Namespace) -> int:
+    from .usd import environment, shell_exports
+
+    print(json.dumps(environment(), indent=2) if args.json else shell_exports())
+    return EXIT_OK
+
+
+def _add_env(sub) -> None:
+    e = sub.add_parser("env", help="environment variables that let usdview and other USD tools see the "
+                                   "usdBrdf schema and shader: eval \"$(usd-brdf env)\"")
+    e.add_argument("--json", action="store_true", help="print the variables as JSON instead of export lines")
+    e.set_defaults(func=cmd_env)
+
+
 # --- plot -------------------------------------------------------------------------
 
 
@@ -428,6 +445,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_table(sub)
     _add_raw(sub)
     _add_resample(sub)
+    _add_env(sub)
     _add_plot(sub)
     _add_device(sub)
     return parser

@@ -61,3 +61,27 @@ else:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
     assert out.returncode == 0, out.stderr
     assert out.stdout.startswith("error:") and "must run before the first stage is opened" in out.stdout
+
+
+def test_usd_brdf_env_lets_another_process_see_schema_and_shader(tmp_path):
+    # what a user does before starting usdview: eval the exports, then open USD with no usd_brdf code
+    probe = tmp_path / "probe.py"
+    probe.write_text("""
+from pxr import Sdr, Usd, UsdShade
+stage = Usd.Stage.CreateInMemory()
+mat = UsdShade.Material.Define(stage, "/M")
+assert mat.GetPrim().ApplyAPI("MeasuredBrdfAPI")
+assert mat.GetPrim().GetAttribute("inputs:usdBrdf:tangentRotation").Get() == 0.0
+node = Sdr.Registry().GetShaderNodeByIdentifier("UsdBrdfMeasured")
+assert node is not None and node.GetRole() == "surface"
+assert sorted(node.GetShaderInputNames()) == ["scale", "table", "tangentRotation", "tint"]
+print("ok")
+""")
+    script = f'eval "$({sys.executable} -m usd_brdf.cli env)" && {sys.executable} {probe}'
+    env = {k: v for k, v in __import__("os").environ.items() if not k.startswith("PXR_")}
+    env["PXR_PLUGINPATH_NAME"] = "/nonexistent/other/plugins"          # an existing value is kept, not replaced
+    out = subprocess.run(["bash", "-c", script], capture_output=True, text=True, cwd=REPO, env=env)
+    assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-2000:]
+    exports = subprocess.run(["bash", "-c", f'eval "$({sys.executable} -m usd_brdf.cli env)"; echo "$PXR_PLUGINPATH_NAME"'],
+                             capture_output=True, text=True, cwd=REPO, env=env).stdout.strip()
+    assert exports.endswith(":/nonexistent/other/plugins") and "schemas/usdBrdf" in exports

@@ -29,6 +29,27 @@ def plugin_dir() -> Path:
     raise UsdError(f"usdBrdf schema plugin: plugInfo.json not found beside {here}")
 
 
+def environment() -> dict[str, str]:
+    """The variables that make another process (usdview, usdcat, a DCC) see the schema and shader.
+
+    ``PXR_PLUGINPATH_NAME`` finds the schema plugin; Sdr's filesystem discovery
+    finds the shader definition in ``shaders/``. Prepend them to existing values.
+    """
+    folder = plugin_dir()
+    return {"PXR_PLUGINPATH_NAME": str(folder), "PXR_SDR_FS_PLUGIN_SEARCH_PATHS": str(folder / "shaders"),
+            "PXR_SDR_FS_PLUGIN_ALLOWED_EXTS": "usda"}
+
+
+def shell_exports(env: dict[str, str] | None = None) -> str:
+    """``export`` lines for a POSIX shell, each prepending to the variable's current value."""
+    import shlex
+
+    lines = []
+    for key, value in (env or environment()).items():
+        lines.append(f'export {key}={shlex.quote(value)}"${{{key}:+:${key}}}"')
+    return "\n".join(lines)
+
+
 @lru_cache(maxsize=1)
 def register() -> Path:
     """Register the schema plugin and the shader definition; returns the plugin folder."""
