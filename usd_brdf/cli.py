@@ -250,6 +250,29 @@ def _add_resample(sub) -> None:
     r.set_defaults(func=cmd_resample)
 
 
+# --- publish ----------------------------------------------------------------------
+
+
+def cmd_publish(args: argparse.Namespace) -> int:
+    from .usd.publish import publish
+
+    r = publish(args.table, args.name, args.out, version=args.version, usdz=args.usdz, force=args.force)
+    print(f"wrote {r.root_layer} (version v{r.version:03d}: {r.version_layer}"
+          + (f", {r.usdz}" if r.usdz else "") + f"); preview fit error {r.preview_fit_error:.1%}")
+    return EXIT_OK
+
+
+def _add_publish(sub) -> None:
+    p = sub.add_parser("publish", help="publish a table as a versioned USD material asset")
+    p.add_argument("table", help="the table file (.exr, .binary, .mbsdf)")
+    p.add_argument("--name", required=True, help="the asset (and Material prim) name, a USD identifier")
+    p.add_argument("--out", required=True, help="the folder the asset folder NAME/ is created in")
+    p.add_argument("--version", type=int, help="version number (default: the next one)")
+    p.add_argument("--usdz", action="store_true", help="also package the version as NAME.usdz")
+    p.add_argument("--force", action="store_true", help="replace an existing version")
+    p.set_defaults(func=cmd_publish)
+
+
 # --- env --------------------------------------------------------------------------
 
 
@@ -445,6 +468,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_table(sub)
     _add_raw(sub)
     _add_resample(sub)
+    _add_publish(sub)
     _add_env(sub)
     _add_plot(sub)
     _add_device(sub)
