@@ -90,7 +90,7 @@ def publish(table_path: str | os.PathLike, name: str, out_dir: str | os.PathLike
 
 
 def existing_versions(root: Path) -> list[int]:
-    """Version numbers with a folder ``vNNN`` holding a layer under the asset root."""
+    """Version numbers of the ``vNNN`` folders under the asset root (staging folders start with a dot)."""
     if not root.is_dir():
         return []
     out = []
