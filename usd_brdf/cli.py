@@ -273,6 +273,32 @@ def _add_publish(sub) -> None:
     p.set_defaults(func=cmd_publish)
 
 
+# --- bind -------------------------------------------------------------------------
+
+
+def cmd_bind(args: argparse.Namespace) -> int:
+    from .usd.bind import bind
+
+    out = bind(args.shot, args.material, args.prim, args.out, strength=args.strength, purpose=args.purpose)
+    print(f"wrote {out}: {Path(args.material).stem} bound to {len(args.prim)} prim(s); open {out} for the shot "
+          "with the binding")
+    return EXIT_OK
+
+
+def _add_bind(sub) -> None:
+    from .usd.bind import PURPOSES, STRENGTHS
+
+    b = sub.add_parser("bind", help="bind a published material to shot prims in a new override layer")
+    b.add_argument("--shot", required=True, help="the shot's root layer (never modified)")
+    b.add_argument("--material", required=True, help="the material asset's root layer (from publish)")
+    b.add_argument("--prim", required=True, action="append", help="a prim path to bind (repeatable)")
+    b.add_argument("--out", required=True, help="the override layer to write (.usda)")
+    b.add_argument("--strength", choices=STRENGTHS, default="weakerThanDescendants")
+    b.add_argument("--purpose", choices=PURPOSES, default=None,
+                   help="bind for this purpose only: full (final renders) or preview (default: all purposes)")
+    b.set_defaults(func=cmd_bind)
+
+
 # --- env --------------------------------------------------------------------------
 
 
@@ -469,6 +495,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_raw(sub)
     _add_resample(sub)
     _add_publish(sub)
+    _add_bind(sub)
     _add_env(sub)
     _add_plot(sub)
     _add_device(sub)

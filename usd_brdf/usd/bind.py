@@ -1,0 +1,106 @@
+"""Binding a published material into a shot, non-destructively.
+
+``bind`` writes one new layer, the override: it sublayers the shot (so the override
+opens as the shot plus the binding), references the material asset under the shot's
+materials scope (``<defaultPrim>/Materials``, or an existing ``Looks``/``Materials``
+scope), and binds it to each given prim the way ``UsdShade.MaterialBindingAPI`` does
+(the applied schema and a ``material:binding[:purpose]`` relationship with its
+``bindMaterialAs`` strength), authored with the Sdf API so nothing is composed
+while writing. The shot's own layers are never written: every opinion
+is an ``over`` in the new layer. Prims inside a payload are found by opening the shot
+with payloads loaded; the bindings are authored whether the payload is loaded or not.
+Asset paths in the override are relative to it.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..atomic import write_bytes_atomic
+from . import UsdError, register
+
+STRENGTHS = ("weakerThanDescendants", "strongerThanDescendants")
+PURPOSES = ("full", "preview")
+SCOPE_NAMES = ("Looks", "Materials")
+
+
+def bind(shot: str | os.PathLike, material: str | os.PathLike, prims: list[str], out: str | os.PathLike,
+         strength: str = "weakerThanDescendants", purpose: str | None = None) -> Path:
+    """Write the override layer ``out`` binding ``material``'s asset to ``prims`` of ``shot``.
+
+    ``purpose`` None binds for all purposes; "full" or "preview" binds for that one.
+    """
+    register()
+    from pxr import Sdf, UsdShade
+
+    shot, material, out = Path(shot), Path(material), Path(out)
+    if strength not in STRENGTHS:
+        raise UsdError(f"--strength: expected one of {STRENGTHS}, found {strength!r}")
+    if purpose is not None and purpose not in PURPOSES:
+        raise UsdError(f"--purpose: expected one of {PURPOSES}, found {purpose!r}")
+    shot_stage = _open(shot, "shot")
+    asset_stage = _open(material, "material")
+    asset_prim = asset_stage.GetDefaultPrim()
+    if not asset_prim or not asset_prim.IsA(UsdShade.Material):
+        raise UsdError(f"{material}: defaultPrim expected a Material, found "
+                       f"{asset_prim.GetTypeName() if asset_prim else 'none'}")
+    root = shot_stage.GetDefaultPrim()
+    if not root:
+        raise UsdError(f"{shot}: defaultPrim expected, found none")
+    for path in prims:
+        target = shot_stage.GetPrimAtPath(path) if Sdf.Path.IsValidPathString(path) else None
+        if not target:
+            raise UsdError(f"{shot}: --prim {path}: no such prim (payloads loaded)")
+    scope = next((root.GetPath().AppendChild(n) for n in SCOPE_NAMES if root.GetChild(n)),
+                 root.GetPath().AppendChild("Materials"))
+    mat_path = scope.AppendChild(asset_prim.GetName())
+
+    layer = Sdf.Layer.CreateAnonymous("override.usda")
+    layer.subLayerPaths.append(_relative(shot, out))
+    layer.defaultPrim = root.GetName()
+    # Authored with the Sdf API: every ancestor is an `over`, nothing is composed in memory.
+    scope_spec = Sdf.CreatePrimInLayer(layer, scope)
+    if not shot_stage.GetPrimAtPath(scope):
+        scope_spec.specifier, scope_spec.typeName = Sdf.SpecifierDef, "Scope"
+    mat_spec = Sdf.CreatePrimInLayer(layer, mat_path)
+    mat_spec.specifier, mat_spec.typeName = Sdf.SpecifierDef, "Material"
+    mat_spec.referenceList.Prepend(Sdf.Reference(_relative(material, out)))
+    rel_name = "material:binding" + (f":{purpose}" if purpose else "")
+    for path in prims:
+        spec = Sdf.CreatePrimInLayer(layer, path)
+        schemas = spec.GetInfo("apiSchemas")
+        items = list(schemas.prependedItems)
+        if "MaterialBindingAPI" not in items:
+            schemas.prependedItems = items + ["MaterialBindingAPI"]
+            spec.SetInfo("apiSchemas", schemas)
+        rel = Sdf.RelationshipSpec(spec, rel_name, custom=False)
+        rel.targetPathList.explicitItems = [mat_path]
+        rel.SetInfo("bindMaterialAs", strength)
+    text = layer.ExportToString()
+    write_bytes_atomic(out, text.encode())
+    return out
+
+
+def _open(path: Path, what: str):
+    from pxr import Tf, Usd
+
+    if not path.is_file():
+        raise UsdError(f"{path}: {what} layer not found")
+    try:
+        stage = Usd.Stage.Open(str(path), Usd.Stage.LoadAll)
+    except Tf.ErrorException as exc:
+        first = str(exc).strip().splitlines()
+        raise UsdError(f"{path}: cannot be opened as a USD {what} layer: "
+                       f"{first[1].strip() if len(first) > 1 else first[0]}") from None
+    if stage is None:
+        raise UsdError(f"{path}: cannot be opened as a USD {what} layer")
+    errors = stage.GetCompositionErrors()
+    if errors:
+        raise UsdError(f"{path}: composition error: {errors[0]}")
+    return stage
+
+
+def _relative(target: Path, layer: Path) -> str:
+    rel = os.path.relpath(target.resolve(), layer.resolve().parent)
+    return rel if rel.startswith(".") else f"./{rel}"
