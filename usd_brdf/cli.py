@@ -299,6 +299,28 @@ def _add_bind(sub) -> None:
     b.set_defaults(func=cmd_bind)
 
 
+# --- validate ---------------------------------------------------------------------
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from .usd.validate import validate
+
+    findings = validate(args.file)
+    for f in findings:
+        print(f.line())
+    errors = sum(f.severity == "error" for f in findings)
+    warnings_ = len(findings) - errors
+    print(f"{args.file}: {errors} error(s), {warnings_} warning(s)", file=sys.stderr)
+    return 2 if errors else (1 if warnings_ else EXIT_OK)
+
+
+def _add_validate(sub) -> None:
+    v = sub.add_parser("validate", help="UsdValidation plus the measured-material rules; exit 0 ok, 1 warnings, "
+                                        "2 errors")
+    v.add_argument("file", help="a USD layer: a material asset, a shot, an override")
+    v.set_defaults(func=cmd_validate)
+
+
 # --- env --------------------------------------------------------------------------
 
 
@@ -496,6 +518,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_resample(sub)
     _add_publish(sub)
     _add_bind(sub)
+    _add_validate(sub)
     _add_env(sub)
     _add_plot(sub)
     _add_device(sub)

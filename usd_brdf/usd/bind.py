@@ -56,7 +56,12 @@ def bind(shot: str | os.PathLike, material: str | os.PathLike, prims: list[str],
                  root.GetPath().AppendChild("Materials"))
     mat_path = scope.AppendChild(asset_prim.GetName())
 
+    from pxr import UsdGeom
+
+    from .publish import _stage_metrics
+
     layer = Sdf.Layer.CreateAnonymous("override.usda")
+    _stage_metrics(layer, UsdGeom.GetStageUpAxis(shot_stage), UsdGeom.GetStageMetersPerUnit(shot_stage))
     layer.subLayerPaths.append(_relative(shot, out))
     layer.defaultPrim = root.GetName()
     # Authored with the Sdf API: every ancestor is an `over`, nothing is composed in memory.

@@ -1,0 +1,75 @@
+"""usd-brdf validate: a published asset is clean; each broken rule is found, one line each."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from usd_brdf.models import get_model
+from usd_brdf.table import BrdfTable
+from usd_brdf.table.formats import write_table
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture
+def asset(tmp_path, capsys):
+    table = tmp_path / "cotton.exr"
+    write_table(BrdfTable.from_model(get_model("cotton_shirt"), "incidentOutgoingIsotropic", (8, 16, 16)), table)
+    assert run(capsys, "publish", table, "--name", "cotton", "--out", tmp_path / "assets")[0] == EXIT_OK
+    return tmp_path / "assets" / "cotton"
+
+
+def _edit_table_path(asset, new_path):
+    layer = asset / "v001" / "cotton.usda"
+    layer.write_text(layer.read_text().replace("@./tables/cotton.exr@", f"@{new_path}@"))
+
+
+def test_a_published_asset_is_clean(capsys, asset):
+    for layer in (asset / "cotton.usda", asset / "v001" / "cotton.usda"):
+        code, out, err = run(capsys, "validate", layer)
+        assert code == EXIT_OK, out
+        assert out == "" and "0 error(s), 0 warning(s)" in err
+
+
+def test_a_missing_table_is_an_error(capsys, asset):
+    os.remove(asset / "v001" / "tables" / "cotton.exr")
+    code, out, _ = run(capsys, "validate", asset / "cotton.usda")
+    assert code == 2
+    assert "error: /cotton: table-resolves: @./tables/cotton.exr@ does not resolve to a file" in out
+
+
+@pytest.mark.parametrize("path", ["../../../etc/passwd", "/etc/passwd", "file:///etc/passwd"])
+def test_paths_that_escape_the_asset_are_errors(capsys, asset, path):
+    _edit_table_path(asset, path)
+    code, out, _ = run(capsys, "validate", asset / "cotton.usda")
+    assert code == 2 and "table-path" in out
+
+
+def test_a_symlink_pointing_outside_is_an_error(capsys, asset, tmp_path):
+    outside = tmp_path / "elsewhere.exr"
+    os.replace(asset / "v001" / "tables" / "cotton.exr", outside)
+    os.symlink(outside, asset / "v001" / "tables" / "cotton.exr")
+    code, out, _ = run(capsys, "validate", asset / "cotton.usda")
+    assert code == 2 and "table-inside-root" in out and str(outside) in out
+
+
+def test_a_corrupt_table_and_a_missing_api(capsys, asset):
+    (asset / "v001" / "tables" / "cotton.exr").write_bytes(b"not an exr")
+    code, out, _ = run(capsys, "validate", asset / "cotton.usda")
+    assert code == 2 and "table-header" in out
+    layer = asset / "v001" / "cotton.usda"
+    layer.write_text(layer.read_text().replace('prepend apiSchemas = ["MeasuredBrdfAPI"]', ""))
+    code, out, _ = run(capsys, "validate", asset / "cotton.usda")
+    assert code == 2 and "schema-applied" in out
+
+
+def test_a_missing_file_is_bad_input(capsys, tmp_path):
+    code, _, err = run(capsys, "validate", tmp_path / "nope.usda")
+    assert code == EXIT_BAD_INPUT and "nope.usda: not found" in err

@@ -1,0 +1,127 @@
+"""Validating USD files that carry measured materials: every UsdValidation validator plus
+the project's rules.
+
+Project rules, per prim: ``schema-registered`` (MeasuredBrdfAPI is known to USD),
+``schema-applied`` (a Material with a usdBrdf surface output has the API),
+``table-authored``, ``table-path`` (relative, no ``..``, no URL scheme),
+``table-resolves`` (the file exists), ``table-inside-root`` (its real path, symlinks
+followed, lies under the folder of the layer that authors it), ``table-header`` (the
+file reads as a table; its provenance agrees with the schema's), ``preview-fallback``
+(the universal surface is a UsdPreviewSurface) and ``provenance`` (where a table was
+resampled, the raw digest and sample name are there). Composition errors come from
+UsdValidation's ``CompositionErrorTest``. Findings are errors or warnings.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import SCHEMA_NAME, UsdError, register
+
+URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
+
+
+@dataclass(frozen=True)
+class Finding:
+    severity: str        # "error" or "warning"
+    where: str           # a prim path, or the file
+    rule: str
+    message: str
+
+    def line(self) -> str:
+        return f"{self.severity}: {self.where}: {self.rule}: {self.message}"
+
+
+def validate(path: str | os.PathLike) -> list[Finding]:
+    """Every finding for the USD file at ``path`` (composed with payloads loaded)."""
+    register()
+    from pxr import Tf, Usd, UsdShade, UsdValidation
+
+    path = Path(path)
+    if not path.is_file():
+        raise UsdError(f"{path}: not found")
+    try:
+        stage = Usd.Stage.Open(str(path), Usd.Stage.LoadAll)
+    except Tf.ErrorException as exc:
+        raise UsdError(f"{path}: cannot be opened as USD: {str(exc).strip().splitlines()[-1].strip()}") from None
+    findings = _usd_validation(stage, UsdValidation)
+    if not Usd.SchemaRegistry().FindAppliedAPIPrimDefinition(SCHEMA_NAME):
+        findings.append(Finding("error", str(path), "schema-registered", f"{SCHEMA_NAME} is not registered"))
+    for prim in stage.Traverse():
+        if prim.IsA(UsdShade.Material):
+            findings += _material(prim, UsdShade)
+    return findings
+
+
+def _usd_validation(stage, UsdValidation) -> list[Finding]:
+    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+    out = []
+    for error in UsdValidation.ValidationContext(validators).Validate(stage):
+        kind = error.GetType()
+        if kind not in (UsdValidation.ValidationErrorType.Error, UsdValidation.ValidationErrorType.Warn):
+            continue
+        sites = [str(s.GetPrim().GetPath()) for s in error.GetSites() if s.IsPrim()]
+        where = sites[0] if sites else stage.GetRootLayer().identifier
+        name = error.GetValidator().GetMetadata().name if error.GetValidator() else error.GetName()
+        severity = "error" if kind == UsdValidation.ValidationErrorType.Error else "warning"
+        out.append(Finding(severity, where, name, " ".join(error.GetMessage().split())))
+    return out
+
+
+def _material(prim, UsdShade) -> list[Finding]:
+    where = str(prim.GetPath())
+    material = UsdShade.Material(prim)
+    has_output = bool(material.GetSurfaceOutput("usdBrdf"))
+    if not prim.HasAPI(SCHEMA_NAME):
+        if has_output:
+            return [Finding("error", where, "schema-applied", f"has outputs:usdBrdf:surface but not {SCHEMA_NAME}")]
+        return []
+    out = _table(prim, where)
+    preview, _, _ = material.ComputeSurfaceSource("")
+    if not preview or UsdShade.Shader(preview.GetPrim()).GetIdAttr().Get() != "UsdPreviewSurface":
+        out.append(Finding("error", where, "preview-fallback", "the universal surface is not a UsdPreviewSurface"))
+    method = prim.GetAttribute("usdBrdf:provenance:resampleMethod").Get()
+    if method in ("nurbs", "scattered"):
+        for attr in ("rawDigest", "sampleName"):
+            if not prim.GetAttribute(f"usdBrdf:provenance:{attr}").Get():
+                out.append(Finding("warning", where, "provenance", f"usdBrdf:provenance:{attr} is empty for a "
+                                                                  f"{method} table"))
+    return out
+
+
+def _table(prim, where: str) -> list[Finding]:
+    attr = prim.GetAttribute("inputs:usdBrdf:table")
+    value = attr.Get() if attr.HasAuthoredValue() else None
+    if value is None or not value.path:
+        return [Finding("error", where, "table-authored", "inputs:usdBrdf:table has no value")]
+    authored = value.path
+    if URL.match(authored) or os.path.isabs(authored) or ".." in Path(authored).parts:
+        return [Finding("error", where, "table-path", f"@{authored}@ must be relative and stay inside the asset "
+                                                      "(no '..', absolute path or URL)")]
+    if not value.resolvedPath or not Path(value.resolvedPath).is_file():
+        return [Finding("error", where, "table-resolves", f"@{authored}@ does not resolve to a file")]
+    layer = attr.GetPropertyStack()[0].layer
+    root = Path(layer.realPath).resolve().parent
+    real = Path(value.resolvedPath).resolve()
+    if not real.is_relative_to(root):
+        return [Finding("error", where, "table-inside-root", f"@{authored}@ resolves to {real}, outside {root}")]
+    return _header(prim, where, real)
+
+
+def _header(prim, where: str, path: Path) -> list[Finding]:
+    from ..errors import UsdBrdfError
+    from ..table.formats import read_table
+
+    try:
+        table = read_table(path)
+    except UsdBrdfError as exc:
+        return [Finding("error", where, "table-header", str(exc))]
+    method = prim.GetAttribute("usdBrdf:provenance:resampleMethod").Get()
+    recorded = table.provenance.get("resample", {}).get("method")
+    if recorded and method != recorded:
+        return [Finding("warning", where, "table-header", f"the table was made by {recorded}, the material says "
+                                                          f"{method}")]
+    return []
