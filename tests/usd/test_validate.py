@@ -73,3 +73,15 @@ def test_a_corrupt_table_and_a_missing_api(capsys, asset):
 def test_a_missing_file_is_bad_input(capsys, tmp_path):
     code, _, err = run(capsys, "validate", tmp_path / "nope.usda")
     assert code == EXIT_BAD_INPUT and "nope.usda: not found" in err
+
+
+def test_the_usdz_package_passes_the_usdz_validators_and_the_table_rules(capsys, tmp_path):
+    table = tmp_path / "cotton.exr"
+    write_table(BrdfTable.from_model(get_model("cotton_shirt"), "incidentOutgoingIsotropic", (8, 16, 16)), table)
+    assert run(capsys, "publish", table, "--name", "cotton", "--out", tmp_path / "assets", "--usdz")[0] == EXIT_OK
+    from pxr import UsdValidation
+
+    names = {v.GetMetadata().name for v in UsdValidation.ValidationRegistry().GetOrLoadAllValidators()}
+    assert {"usdUtilsValidators:UsdzPackageValidator", "usdUtilsValidators:PackageEncapsulationValidator"} <= names
+    code, out, err = run(capsys, "validate", tmp_path / "assets" / "cotton" / "v001" / "cotton.usdz")
+    assert code == EXIT_OK and out == "", out

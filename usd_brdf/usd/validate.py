@@ -101,6 +101,10 @@ def _table(prim, where: str) -> list[Finding]:
     if URL.match(authored) or os.path.isabs(authored) or ".." in Path(authored).parts:
         return [Finding("error", where, "table-path", f"@{authored}@ must be relative and stay inside the asset "
                                                       "(no '..', absolute path or URL)")]
+    from pxr import Ar
+
+    if value.resolvedPath and Ar.IsPackageRelativePath(value.resolvedPath):
+        return _packaged(prim, where, authored, value.resolvedPath)
     if not value.resolvedPath or not Path(value.resolvedPath).is_file():
         return [Finding("error", where, "table-resolves", f"@{authored}@ does not resolve to a file")]
     layer = attr.GetPropertyStack()[0].layer
@@ -109,6 +113,22 @@ def _table(prim, where: str) -> list[Finding]:
     if not real.is_relative_to(root):
         return [Finding("error", where, "table-inside-root", f"@{authored}@ resolves to {real}, outside {root}")]
     return _header(prim, where, real)
+
+
+def _packaged(prim, where: str, authored: str, resolved: str) -> list[Finding]:
+    """A table inside a usdz package: it must open through Ar; its header is read from a copy."""
+    import tempfile
+
+    from pxr import Ar
+
+    asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
+    if asset is None:
+        return [Finding("error", where, "table-resolves", f"@{authored}@ is not in the package")]
+    data = asset.GetBuffer()
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / Path(authored).name
+        copy.write_bytes(bytes(data))
+        return _header(prim, where, copy)
 
 
 def _header(prim, where: str, path: Path) -> list[Finding]:
