@@ -50,3 +50,12 @@ def plan_text(incidents, step: float, stop: float = 80.0, name: str = "test") ->
         rows += ["[[incident]]", f"theta_deg = {float(theta)}", f"phi_deg = {float(phi)}",
                  "planes_deg = [" + ", ".join(f"{float(p)}" for p in planes) + "]", ""]
     return "\n".join(rows)
+
+
+def run_cli(capsys, *argv):
+    """``usd-brdf argv...`` in-process: (exit code, stdout, stderr)."""
+    from usd_brdf.cli import main
+
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err

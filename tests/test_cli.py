@@ -15,15 +15,12 @@ from usd_brdf.frames import spherical_to_direction
 from usd_brdf.models import get_model
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import read_table, write_table
-from tests.conftest import REPO
+from tests.conftest import REPO, run_cli
 
 SHIPPED = REPO / "assets" / "tables" / "carpaint_red.mbsdf"
 
 
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+run = run_cli
 
 
 def test_info_on_the_shipped_measured_table(capsys):

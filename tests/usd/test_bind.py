@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import pytest
 
-from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK
 from usd_brdf.models import get_model
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import write_table
+from tests.conftest import run_cli
 
 GEO = """#usda 1.0
 (
@@ -49,10 +50,7 @@ def Xform "Shot" (
 """
 
 
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+run = run_cli
 
 
 @pytest.fixture

@@ -8,11 +8,11 @@ import sys
 import numpy as np
 import pytest
 
-from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK
 from usd_brdf.models import get_model
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import write_table
-from tests.conftest import REPO
+from tests.conftest import REPO, run_cli
 
 
 @pytest.fixture(scope="module")
@@ -23,10 +23,7 @@ def table_file(tmp_path_factory):
     return path
 
 
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+run = run_cli
 
 
 INSPECT = """

@@ -6,16 +6,14 @@ import os
 
 import pytest
 
-from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK
 from usd_brdf.models import get_model
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import write_table
+from tests.conftest import run_cli
 
 
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+run = run_cli
 
 
 @pytest.fixture

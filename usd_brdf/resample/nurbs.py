@@ -191,8 +191,6 @@ def _pole_radius(scan: IncidentScan, r: np.ndarray, sigma_r: np.ndarray) -> floa
             continue
         s_arc = np.concatenate([-scan.theta_o[opposite.index][::-1], scan.theta_o[run.index]])
         idx = np.concatenate([opposite.index[::-1], run.index])
-        near = np.abs(s_arc) <= np.pi / 2
-        s_arc, idx = s_arc[near], idx[near]
         if len(idx) < 2 * MIN_ARC:
             continue
         order = np.argsort(s_arc, kind="stable")

@@ -86,9 +86,10 @@ def prepare_scan(samples: RawSamples, where: str = "raw samples") -> list[Incide
     excluded = (samples.flags & Flag.excluded()) != 0 if samples.flags is not None else np.zeros(len(samples), bool)
     valid_values = np.all(np.isfinite(samples.values), axis=1) & np.all(samples.values >= 0, axis=1)
     usable = ~excluded & valid_values
-    sigma = _sigma(samples, usable, where)
+    groups = incident_directions(samples)
+    sigma = _sigma(samples, usable, groups, where)
     scans = []
-    for group in incident_directions(samples):
+    for group in groups:
         keep = usable[group.index]
         idx = group.index[keep]
         if len(idx) < MIN_RUN_SAMPLES:
@@ -111,18 +112,19 @@ def prepare_scan(samples: RawSamples, where: str = "raw samples") -> list[Incide
     return scans
 
 
-def _sigma(samples: RawSamples, usable: np.ndarray, where: str) -> np.ndarray:
+def _sigma(samples: RawSamples, usable: np.ndarray, groups, where: str) -> np.ndarray:
     """Per-sample uncertainty: the device's where it is finite and >= 0, else estimated from the scatter."""
     f = np.abs(samples.values)
     sigma = None if samples.sigma is None else np.asarray(samples.sigma, dtype=np.float64)
     unusable = None if sigma is None else ~(np.isfinite(sigma) & (sigma >= 0))
     if sigma is None or np.any(unusable[usable]):
-        estimate = estimate_relative_noise(samples, usable, where) * f
+        estimate = estimate_relative_noise(samples, usable, where, groups) * f
         sigma = estimate if sigma is None else np.where(unusable, estimate, sigma)
     return np.maximum(sigma, SIGMA_FLOOR * f + 1e-12)
 
 
-def estimate_relative_noise(samples: RawSamples, usable: np.ndarray, where: str = "raw samples") -> float:
+def estimate_relative_noise(samples: RawSamples, usable: np.ndarray, where: str = "raw samples",
+                            groups=None) -> float:
     """Relative noise of the readings, from second differences of log f along runs.
 
     For independent noise of relative size s, ``log f_k - (log f_(k-1) + log f_(k+1)) / 2``
@@ -130,7 +132,7 @@ def estimate_relative_noise(samples: RawSamples, usable: np.ndarray, where: str 
     all runs (robust to the lobes' curvature and to stray outliers) estimates ``s``.
     """
     dev = []
-    for group in incident_directions(samples):
+    for group in groups if groups is not None else incident_directions(samples):
         for run in group.runs:
             idx = run.index[usable[run.index]]
             if len(idx) < 3:

@@ -29,6 +29,12 @@ def plugin_dir() -> Path:
     raise UsdError(f"usdBrdf schema plugin: plugInfo.json not found beside {here}")
 
 
+def set_stage_metrics(layer, up_axis: str = "Y", meters_per_unit: float = 0.01) -> None:
+    """upAxis and metersPerUnit on an Sdf layer (UsdGeom's fallbacks unless given), as validators require."""
+    layer.pseudoRoot.SetInfo("upAxis", up_axis)
+    layer.pseudoRoot.SetInfo("metersPerUnit", float(meters_per_unit))
+
+
 def environment() -> dict[str, str]:
     """The variables that make another process (usdview, usdcat, a DCC) see the schema and shader.
 

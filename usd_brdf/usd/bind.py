@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 
 from ..atomic import write_bytes_atomic
-from . import UsdError, register
+from . import UsdError, register, set_stage_metrics
 
 STRENGTHS = ("weakerThanDescendants", "strongerThanDescendants")
 PURPOSES = ("full", "preview")
@@ -58,10 +58,8 @@ def bind(shot: str | os.PathLike, material: str | os.PathLike, prims: list[str],
 
     from pxr import UsdGeom
 
-    from .publish import _stage_metrics
-
     layer = Sdf.Layer.CreateAnonymous("override.usda")
-    _stage_metrics(layer, UsdGeom.GetStageUpAxis(shot_stage), UsdGeom.GetStageMetersPerUnit(shot_stage))
+    set_stage_metrics(layer, UsdGeom.GetStageUpAxis(shot_stage), UsdGeom.GetStageMetersPerUnit(shot_stage))
     layer.subLayerPaths.append(_relative(shot, out))
     layer.defaultPrim = root.GetName()
     # Authored with the Sdf API: every ancestor is an `over`, nothing is composed in memory.

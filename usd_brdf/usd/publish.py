@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..atomic import write_bytes_atomic
-from . import UsdError, register
+from . import UsdError, register, set_stage_metrics
 
 VERSION_RE = re.compile(r"^v(\d{3,})$")
 
@@ -106,7 +106,7 @@ def version_layer_text(name: str, table_asset: str, table, fit) -> str:
     from pxr import Gf, Sdf, Usd, UsdShade
 
     stage = Usd.Stage.CreateInMemory(f"{name}.usda")
-    _stage_metrics(stage.GetRootLayer())
+    set_stage_metrics(stage.GetRootLayer())
     material = UsdShade.Material.Define(stage, f"/{name}")
     prim = material.GetPrim()
     stage.SetDefaultPrim(prim)
@@ -150,7 +150,7 @@ def root_layer_text(name: str, versions: list[int], selected: int) -> str:
     from pxr import Kind, Sdf
 
     layer = Sdf.Layer.CreateAnonymous(f"{name}.usda")
-    _stage_metrics(layer)
+    set_stage_metrics(layer)
     prim = Sdf.PrimSpec(layer, name, Sdf.SpecifierDef, "Material")
     layer.defaultPrim = name
     prim.kind = Kind.Tokens.component
@@ -163,12 +163,6 @@ def root_layer_text(name: str, versions: list[int], selected: int) -> str:
     prim.variantSetNameList.Prepend("version")
     prim.variantSelections["version"] = tag
     return layer.ExportToString()
-
-
-def _stage_metrics(layer, up_axis: str = "Y", meters_per_unit: float = 0.01) -> None:
-    """upAxis and metersPerUnit on a layer (UsdGeom's fallbacks unless given), as validators require."""
-    layer.pseudoRoot.SetInfo("upAxis", up_axis)
-    layer.pseudoRoot.SetInfo("metersPerUnit", float(meters_per_unit))
 
 
 def _provenance(table) -> dict[str, object]:
