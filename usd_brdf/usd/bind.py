@@ -19,6 +19,7 @@ from pathlib import Path
 
 from ..atomic import write_bytes_atomic
 from . import UsdError, register, set_stage_metrics
+from .paths import URL, require_contained
 
 STRENGTHS = ("weakerThanDescendants", "strongerThanDescendants")
 PURPOSES = ("full", "preview")
@@ -40,7 +41,10 @@ def bind(shot: str | os.PathLike, material: str | os.PathLike, prims: list[str],
     if purpose is not None and purpose not in PURPOSES:
         raise UsdError(f"--purpose: expected one of {PURPOSES}, found {purpose!r}")
     shot_stage = _open(shot, "shot")
+    if URL.match(str(material)):
+        raise UsdError(f"{material}: --material expected a file path, found a URL")
     asset_stage = _open(material, "material")
+    require_contained(material)     # the asset must stand alone: nothing it uses lies outside its folder
     asset_prim = asset_stage.GetDefaultPrim()
     if not asset_prim or not asset_prim.IsA(UsdShade.Material):
         raise UsdError(f"{material}: defaultPrim expected a Material, found "

@@ -30,6 +30,7 @@ from pathlib import Path
 
 from ..atomic import write_bytes_atomic
 from . import UsdError, register, set_stage_metrics
+from .paths import require_contained
 
 VERSION_RE = re.compile(r"^v(\d{3,})$")
 
@@ -72,12 +73,14 @@ def publish(table_path: str | os.PathLike, name: str, out_dir: str | os.PathLike
     staging = Path(tempfile.mkdtemp(prefix=f".{tag}.", dir=root))
     try:
         (staging / "tables").mkdir()
-        shutil.copyfile(table_path, staging / "tables" / table_path.name)
-        _fsync(staging / "tables" / table_path.name)
+        copied = staging / "tables" / table_file_name(table_path)
+        shutil.copyfile(table_path, copied)     # the content, never a link: the asset stands alone
+        _fsync(copied)
         layer = staging / f"{name}.usda"
-        write_bytes_atomic(layer, version_layer_text(name, f"./tables/{table_path.name}", table, fit).encode())
+        write_bytes_atomic(layer, version_layer_text(name, f"./tables/{copied.name}", table, fit).encode())
+        require_contained(layer, staging)
         if usdz:
-            _package(layer, staging / f"{name}.usdz")
+            package(layer, staging / f"{name}.usdz")
         _replace_dir(staging, root / tag)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
@@ -186,9 +189,19 @@ def _provenance(table) -> dict[str, object]:
     }
 
 
-def _package(layer: Path, out: Path) -> None:
+def table_file_name(table_path: Path) -> str:
+    """The copied table's name: the source's, with anything but letters, digits, ``.``, ``_``
+    and ``-`` replaced (an ``@`` or a space would need escaping in every asset path)."""
+    stem = re.sub(r"[^A-Za-z0-9_.-]", "_", table_path.stem).lstrip(".") or "table"
+    return stem + table_path.suffix.lower()
+
+
+def package(layer: Path, out: Path) -> None:
+    """Package ``layer`` and its dependencies as the usdz ``out``; refused when any dependency
+    lies outside the layer's folder (``..``, absolute, URL, symlink out)."""
     from pxr import Sdf, UsdUtils
 
+    require_contained(layer, layer.parent)
     tmp = out.with_name(f".{out.stem}.tmp.usdz")
     if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer)), str(tmp)):
         raise UsdError(f"{out}: usdz packaging failed")

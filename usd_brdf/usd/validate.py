@@ -8,20 +8,20 @@ Project rules, per prim: ``schema-registered`` (MeasuredBrdfAPI is known to USD)
 followed, lies under the folder of the layer that authors it), ``table-header`` (the
 file reads as a table; its provenance agrees with the schema's), ``preview-fallback``
 (the universal surface is a UsdPreviewSurface) and ``provenance`` (where a table was
-resampled, the raw digest and sample name are there). Composition errors come from
+resampled, the raw digest and sample name are there). When the file is a material
+asset (its defaultPrim has the API), ``asset-inside-root`` checks every asset path of
+every layer it composes with :func:`usd_brdf.usd.paths.escapes`. Composition errors come from
 UsdValidation's ``CompositionErrorTest``. Findings are errors or warnings.
 """
 
 from __future__ import annotations
 
 import os
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
 from . import SCHEMA_NAME, UsdError, register
-
-URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
+from .paths import authored_problem, escapes
 
 
 @dataclass(frozen=True)
@@ -53,6 +53,10 @@ def validate(path: str | os.PathLike) -> list[Finding]:
     for prim in stage.Traverse():
         if prim.IsA(UsdShade.Material):
             findings += _material(prim, UsdShade)
+    default = stage.GetDefaultPrim()
+    if default and default.HasAPI(SCHEMA_NAME) and path.suffix != ".usdz":
+        # A material asset: everything it composes or uses stays inside its folder.
+        findings += [Finding("error", str(default.GetPath()), "asset-inside-root", m) for m in escapes(path)]
     return findings
 
 
@@ -98,7 +102,7 @@ def _table(prim, where: str) -> list[Finding]:
     if value is None or not value.path:
         return [Finding("error", where, "table-authored", "inputs:usdBrdf:table has no value")]
     authored = value.path
-    if URL.match(authored) or os.path.isabs(authored) or ".." in Path(authored).parts:
+    if authored_problem(authored) or ".." in Path(authored).parts:
         return [Finding("error", where, "table-path", f"@{authored}@ must be relative and stay inside the asset "
                                                       "(no '..', absolute path or URL)")]
     from pxr import Ar
