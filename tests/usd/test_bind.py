@@ -128,3 +128,21 @@ def test_bad_prims_and_files_are_one_line_errors(capsys, scene):
                        "--prim", "/A", "--out", out)
     assert code == EXIT_BAD_INPUT and "broken.usda" in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_bind_all_binds_several_materials_in_one_override(capsys, scene):
+    from usd_brdf.usd import UsdError
+    from usd_brdf.usd.bind import bind_all
+
+    table = scene / "wool.exr"
+    write_table(BrdfTable.from_model(get_model("wool_suit"), "incidentOutgoingIsotropic", (4, 8, 8)), table)
+    assert run(capsys, "publish", table, "--name", "wool", "--out", scene / "assets")[0] == EXIT_OK
+    cotton, wool = scene / "assets" / "cotton" / "cotton.usda", scene / "assets" / "wool" / "wool.usda"
+    out = scene / "bind.usda"
+    bind_all(scene / "shot" / "shot.usda", [(cotton, ["/Shot/Geo/Cloth"]), (wool, ["/Shot/Geo/Button"])], out)
+    assert _bound(out, "/Shot/Geo/Cloth")[1].GetPath() == "/Shot/Materials/cotton"
+    assert _bound(out, "/Shot/Geo/Button")[1].GetPath() == "/Shot/Materials/wool"
+    out.unlink()
+    with pytest.raises(UsdError, match="a material named cotton is already bound"):
+        bind_all(scene / "shot" / "shot.usda", [(cotton, ["/Shot/Geo/Cloth"]), (cotton, ["/Shot/Geo/Button"])], out)
+    assert not out.exists()

@@ -45,6 +45,13 @@ class PreviewSurface(BrdfModel):
 
 
 def _preview_f(wi, wo, diffuse, f0, roughness):
+    s, spec_term = _preview_terms(wi, wo, roughness)
+    F = f0[None, :] + (1.0 - f0[None, :]) * s[:, None]
+    return diffuse[None, :] / np.pi * (1.0 - F) + F * spec_term[:, None]
+
+
+def _preview_terms(wi, wo, roughness):
+    """The colour-independent parts: Schlick's ``(1 - wo.h)^5`` and ``D G / (4 cos_i cos_o)``."""
     r = max(float(roughness), ROUGHNESS_MIN)
     alpha = r * r
     h = half_vector(wi, wo)
@@ -55,10 +62,7 @@ def _preview_f(wi, wo, diffuse, f0, roughness):
     d = a2 / (np.pi * (n_h * n_h * (a2 - 1.0) + 1.0) ** 2)
     k = 0.5 * alpha
     g = (n_e / (n_e * (1.0 - k) + k)) * (n_l / (n_l * (1.0 - k) + k))
-    s = (1.0 - e_h) ** 5
-    F = f0[None, :] + (1.0 - f0[None, :]) * s[:, None]
-    spec = F * (d * g / (4.0 * n_l * n_e))[:, None]
-    return diffuse[None, :] / np.pi * (1.0 - F) + spec
+    return (1.0 - e_h) ** 5, d * g / (4.0 * n_l * n_e)
 
 
 @dataclass(frozen=True)
@@ -90,11 +94,28 @@ def fit_preview(f, n_channels: int = 3, pairs: int = FIT_PAIRS, seed: int = 0) -
     def residual(p):
         return ((_preview_f(wi, wo, p[0:3], p[3:6], p[6]) - target) / scale).ravel()
 
+    def jacobian(p):
+        # f is bilinear in (diffuse, F0) per channel: those columns are exact; roughness by
+        # a forward difference (what least_squares would do for all seven).
+        s, spec_term = _preview_terms(wi, wo, p[6])
+        F = p[3:6][None, :] + (1.0 - p[3:6][None, :]) * s[:, None]
+        jac = np.zeros((pairs, 3, 7))
+        for c in range(3):
+            jac[:, c, c] = (1.0 - F[:, c]) / np.pi
+            jac[:, c, 3 + c] = (1.0 - s) * (spec_term - p[c] / np.pi)
+        step = 1e-6 * max(1.0, abs(p[6]))
+        p_step = p.copy()
+        p_step[6] = p[6] + step if p[6] + step <= 1.0 else p[6] - step
+        jac[:, :, 6] = (_preview_f(wi, wo, p_step[0:3], p_step[3:6], p_step[6])
+                        - _preview_f(wi, wo, p[0:3], p[3:6], p[6])) / (p_step[6] - p[6])
+        return jac.reshape(pairs * 3, 7) / scale
+
     albedo = np.clip(np.pi * np.median(target, axis=0), 0.0, 1.0)
     best = None
     for r0 in FIT_STARTS:
         x0 = np.concatenate([albedo, np.full(3, 0.04), [r0]])
-        sol = least_squares(residual, x0, bounds=([0.0] * 6 + [ROUGHNESS_MIN], [1.0] * 7), x_scale="jac")
+        sol = least_squares(residual, x0, bounds=([0.0] * 6 + [ROUGHNESS_MIN], [1.0] * 7), x_scale="jac",
+                            jac=jacobian, tr_solver="lsmr")
         if best is None or sol.cost < best.cost:
             best = sol
     p = best.x

@@ -32,35 +32,28 @@ def bind(shot: str | os.PathLike, material: str | os.PathLike, prims: list[str],
 
     ``purpose`` None binds for all purposes; "full" or "preview" binds for that one.
     """
-    register()
-    from pxr import Sdf, UsdShade
+    return bind_all(shot, [(material, prims)], out, strength, purpose)
 
-    shot, material, out = Path(shot), Path(material), Path(out)
+
+def bind_all(shot: str | os.PathLike, bindings: list[tuple[str | os.PathLike, list[str]]], out: str | os.PathLike,
+             strength: str = "weakerThanDescendants", purpose: str | None = None) -> Path:
+    """One override layer ``out`` binding each ``(material, prims)`` pair: the shot is composed
+    once; each material asset's root layer is read with Sdf (never composed) and checked to
+    be self-contained."""
+    register()
+    from pxr import Sdf, UsdGeom
+
+    shot, out = Path(shot), Path(out)
     if strength not in STRENGTHS:
         raise UsdError(f"--strength: expected one of {STRENGTHS}, found {strength!r}")
     if purpose is not None and purpose not in PURPOSES:
         raise UsdError(f"--purpose: expected one of {PURPOSES}, found {purpose!r}")
     shot_stage = _open(shot, "shot")
-    if URL.match(str(material)):
-        raise UsdError(f"{material}: --material expected a file path, found a URL")
-    asset_stage = _open(material, "material")
-    require_contained(material)     # the asset must stand alone: nothing it uses lies outside its folder
-    asset_prim = asset_stage.GetDefaultPrim()
-    if not asset_prim or not asset_prim.IsA(UsdShade.Material):
-        raise UsdError(f"{material}: defaultPrim expected a Material, found "
-                       f"{asset_prim.GetTypeName() if asset_prim else 'none'}")
     root = shot_stage.GetDefaultPrim()
     if not root:
         raise UsdError(f"{shot}: defaultPrim expected, found none")
-    for path in prims:
-        target = shot_stage.GetPrimAtPath(path) if Sdf.Path.IsValidPathString(path) else None
-        if not target:
-            raise UsdError(f"{shot}: --prim {path}: no such prim (payloads loaded)")
     scope = next((root.GetPath().AppendChild(n) for n in SCOPE_NAMES if root.GetChild(n)),
                  root.GetPath().AppendChild("Materials"))
-    mat_path = scope.AppendChild(asset_prim.GetName())
-
-    from pxr import UsdGeom
 
     layer = Sdf.Layer.CreateAnonymous("override.usda")
     set_stage_metrics(layer, UsdGeom.GetStageUpAxis(shot_stage), UsdGeom.GetStageMetersPerUnit(shot_stage))
@@ -70,23 +63,59 @@ def bind(shot: str | os.PathLike, material: str | os.PathLike, prims: list[str],
     scope_spec = Sdf.CreatePrimInLayer(layer, scope)
     if not shot_stage.GetPrimAtPath(scope):
         scope_spec.specifier, scope_spec.typeName = Sdf.SpecifierDef, "Scope"
-    mat_spec = Sdf.CreatePrimInLayer(layer, mat_path)
-    mat_spec.specifier, mat_spec.typeName = Sdf.SpecifierDef, "Material"
-    mat_spec.referenceList.Prepend(Sdf.Reference(_relative(material, out)))
     rel_name = "material:binding" + (f":{purpose}" if purpose else "")
-    for path in prims:
-        spec = Sdf.CreatePrimInLayer(layer, path)
-        schemas = spec.GetInfo("apiSchemas")
-        items = list(schemas.prependedItems)
-        if "MaterialBindingAPI" not in items:
-            schemas.prependedItems = items + ["MaterialBindingAPI"]
-            spec.SetInfo("apiSchemas", schemas)
-        rel = Sdf.RelationshipSpec(spec, rel_name, custom=False)
-        rel.targetPathList.explicitItems = [mat_path]
-        rel.SetInfo("bindMaterialAs", strength)
-    text = layer.ExportToString()
-    write_bytes_atomic(out, text.encode())
+    for material, prims in bindings:
+        material = Path(material)
+        name = _material_name(material)
+        for path in prims:
+            target = shot_stage.GetPrimAtPath(path) if Sdf.Path.IsValidPathString(path) else None
+            if not target:
+                raise UsdError(f"{shot}: --prim {path}: no such prim (payloads loaded)")
+        mat_path = scope.AppendChild(name)
+        if layer.GetPrimAtPath(mat_path):
+            raise UsdError(f"{material}: a material named {name} is already bound in this override")
+        mat_spec = Sdf.CreatePrimInLayer(layer, mat_path)
+        mat_spec.specifier, mat_spec.typeName = Sdf.SpecifierDef, "Material"
+        mat_spec.referenceList.Prepend(Sdf.Reference(_relative(material, out)))
+        for path in prims:
+            _author_binding(Sdf.CreatePrimInLayer(layer, path), rel_name, mat_path, strength)
+    write_bytes_atomic(out, layer.ExportToString().encode())
     return out
+
+
+def _material_name(material: Path) -> str:
+    """The asset's defaultPrim name, after checking it is a self-contained Material asset."""
+    from pxr import Sdf, Tf
+
+    if URL.match(str(material)):
+        raise UsdError(f"{material}: --material expected a file path, found a URL")
+    if not material.is_file():
+        raise UsdError(f"{material}: material layer not found")
+    try:
+        asset = Sdf.Layer.FindOrOpen(str(material))
+    except Tf.ErrorException as exc:
+        raise UsdError(f"{material}: cannot be opened as a USD material layer: "
+                       f"{str(exc).strip().splitlines()[-1].strip()}") from None
+    spec = asset.GetPrimAtPath(f"/{asset.defaultPrim}") if asset and asset.defaultPrim else None
+    if spec is None or spec.typeName != "Material":
+        raise UsdError(f"{material}: defaultPrim expected a Material, found "
+                       f"{spec.typeName or 'an untyped prim' if spec else 'none'}")
+    require_contained(material)     # the asset must stand alone: nothing it uses lies outside its folder
+    return spec.name
+
+
+def _author_binding(spec, rel_name: str, mat_path, strength: str) -> None:
+    """What UsdShade.MaterialBindingAPI.Bind authors, on an Sdf prim spec."""
+    from pxr import Sdf
+
+    schemas = spec.GetInfo("apiSchemas")
+    items = list(schemas.prependedItems)
+    if "MaterialBindingAPI" not in items:
+        schemas.prependedItems = items + ["MaterialBindingAPI"]
+        spec.SetInfo("apiSchemas", schemas)
+    rel = Sdf.RelationshipSpec(spec, rel_name, custom=False)
+    rel.targetPathList.explicitItems = [mat_path]
+    rel.SetInfo("bindMaterialAs", strength)
 
 
 def _open(path: Path, what: str):

@@ -1,0 +1,121 @@
+"""Benchmark: publishing at shot scale.
+
+Publishes N materials (default 200: tables tabulated from the shipped models with
+varied tints, 18 x 36 x 90 isotropic RGB, so each carries a different preview fit),
+binds them all into one shot of N meshes whose geometry sits in a payload (one
+override layer, the shot composed once), then opens the bound shot once and resolves
+every material's table through its reference, version variant and interface
+connection, checking each resolved file exists. Nothing reloads a stage per material.
+
+Reports the time of each phase and per material; one JSON line on stdout (a Markdown
+table with ``--markdown``). Run: ``python benchmarks/bench_publish.py [--materials N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from usd_brdf.models import get_model
+from usd_brdf.table import BrdfTable
+from usd_brdf.table.formats import write_table
+from usd_brdf.usd import register
+from usd_brdf.usd.bind import bind_all
+from usd_brdf.usd.material import measured_inputs
+from usd_brdf.usd.publish import publish
+
+MODELS = ["silk_lining", "cotton_shirt", "wool_suit", "ggx_alpha_0.1"]
+
+
+def make_tables(folder: Path, n: int) -> list[Path]:
+    rng = np.random.default_rng(0)
+    tables = []
+    for i in range(n):
+        table = BrdfTable.from_model(get_model(MODELS[i % len(MODELS)]), "incidentOutgoingIsotropic", (18, 36, 90))
+        tint = rng.uniform(0.4, 1.0, 3)
+        table = dataclasses.replace(table, values=(table.values * tint).astype(table.values.dtype))
+        path = folder / f"fabric_{i:03d}.exr"
+        write_table(table, path)
+        tables.append(path)
+    return tables
+
+
+def write_shot(folder: Path, n: int) -> Path:
+    """A shot whose N cloth meshes sit in one payload."""
+    meshes = "".join(f"""
+    def Mesh "Cloth_{i:03d}"
+    {{
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [({i}, 0, 0), ({i + 1}, 0, 0), ({i + 1}, 1, 0), ({i}, 1, 0)]
+    }}""" for i in range(n))
+    (folder / "geo.usda").write_text(f'#usda 1.0\n(\n    defaultPrim = "Geo"\n)\ndef Xform "Geo"\n{{{meshes}\n}}\n')
+    shot = folder / "shot.usda"
+    shot.write_text('#usda 1.0\n(\n    defaultPrim = "Shot"\n)\ndef Xform "Shot" (\n    kind = "assembly"\n)\n{\n'
+                    '    def Xform "Geo" (\n        prepend payload = @./geo.usda@\n    )\n    {\n    }\n}\n')
+    return shot
+
+
+def resolve_all(layer: Path) -> tuple[int, float]:
+    """Open the bound shot once; resolve every bound material's table; (count, seconds)."""
+    from pxr import Usd, UsdGeom, UsdShade
+
+    start = time.perf_counter()
+    stage = Usd.Stage.Open(str(layer), Usd.Stage.LoadAll)
+    if stage.GetCompositionErrors():
+        raise SystemExit(f"{layer}: composition errors: {stage.GetCompositionErrors()[:3]}")
+    resolved = 0
+    for prim in stage.Traverse():
+        if prim.IsA(UsdGeom.Mesh):
+            material = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()[0]
+            inputs = measured_inputs(material)
+            if inputs.table is None or not inputs.table.is_file():
+                raise SystemExit(f"{prim.GetPath()}: table @{inputs.table_authored}@ does not resolve")
+            resolved += 1
+    return resolved, time.perf_counter() - start
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--materials", type=int, default=200)
+    parser.add_argument("--markdown", action="store_true")
+    args = parser.parse_args(argv)
+    n = args.materials
+    register()
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        (tmp / "tables").mkdir()
+        (tmp / "shot").mkdir()
+        tables = make_tables(tmp / "tables", n)
+        start = time.perf_counter()
+        published = [publish(t, t.stem, tmp / "assets") for t in tables]
+        t_publish = time.perf_counter() - start
+        shot = write_shot(tmp / "shot", n)
+        start = time.perf_counter()
+        bindings = [(p.root_layer, [f"/Shot/Geo/Cloth_{i:03d}"]) for i, p in enumerate(published)]
+        bind_all(shot, bindings, tmp / "shot" / "bind.usda")
+        t_bind = time.perf_counter() - start
+        count, t_resolve = resolve_all(tmp / "shot" / "bind.usda")
+    if count != n:
+        raise SystemExit(f"resolved {count} tables, expected {n}")
+    result = {"materials": n, "publish_s": round(t_publish, 2), "publish_per_material_s": round(t_publish / n, 3),
+              "bind_s": round(t_bind, 2), "open_and_resolve_s": round(t_resolve, 2),
+              "resolve_per_material_ms": round(1000 * t_resolve / n, 2)}
+    print(json.dumps(result))
+    if args.markdown:
+        print("\n| phase | total (s) | per material |\n|---|---|---|")
+        print(f"| publish (fit + copy + layers) | {t_publish:.1f} | {t_publish / n:.3f} s |")
+        print(f"| bind (one override layer) | {t_bind:.2f} | {1000 * t_bind / n:.1f} ms |")
+        print(f"| open shot + resolve every table | {t_resolve:.2f} | {1000 * t_resolve / n:.1f} ms |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
