@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 import warnings
 from collections.abc import Sequence
@@ -522,7 +523,78 @@ def build_parser() -> argparse.ArgumentParser:
     _add_env(sub)
     _add_plot(sub)
     _add_device(sub)
+    _add_render(sub)
     return parser
+
+
+# --- render -----------------------------------------------------------------------
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from .models import get_model
+    from .render.film import write_display_png, write_exr
+    from .render.render import metadata, render_file
+    from .render.tracer import RenderSettings
+
+    width, height = args.res
+    if width < 1 or height < 1 or width * height > 16384 * 16384:
+        raise UsdBrdfError(f"--res: expected 1..16384 pixels each way, found {width} {height}")
+    if args.spp < 1:
+        raise UsdBrdfError(f"--spp: expected >= 1, found {args.spp}")
+    aovs = [a for a in (args.aov or "").split(",") if a]
+    unknown = sorted(set(aovs) - {"albedo", "normal", "depth"})
+    if unknown:
+        raise UsdBrdfError(f"--aov: unknown {', '.join(unknown)}; known: albedo, normal, depth")
+    overrides = {}
+    for item in args.model or []:
+        prim, _, name = item.partition("=")
+        if not prim or not name:
+            raise UsdBrdfError(f"--model: expected MATERIAL_PATH=MODEL, found {item!r}")
+        overrides[prim] = get_model(name)
+    threads = args.threads or os.cpu_count() or 1
+    settings = RenderSettings(width, height, args.spp, args.seed, args.max_depth, threads)
+    progress = _render_bar if sys.stderr.isatty() else None
+    result = render_file(args.scene, settings, camera=args.camera, overrides=overrides, aovs=aovs, ocio=args.ocio,
+                         progress_factory=progress, scheduler=args.scheduler, workers=args.workers)
+    write_exr(args.out, result.image, metadata(result, args.scene, args.ocio), result.aovs)
+    shown = ""
+    if args.display:
+        display, view = write_display_png(args.display, result.image, result.working_space, args.display_name,
+                                          args.view, args.ocio)
+        shown = f", {args.display} ({display} / {view})"
+    rate = result.paths / max(result.seconds, 1e-9)
+    print(f"wrote {args.out}{shown}: {width}x{height}, {args.spp} spp, seed {args.seed}, {result.working_space}; "
+          f"{result.seconds:.1f} s ({rate / 1e6:.2f} M samples/s)")
+    return EXIT_OK
+
+
+def _render_bar(total: int):
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="path", unit_scale=True, desc="render", dynamic_ncols=True, file=sys.stderr)
+
+
+def _add_render(sub) -> None:
+    r = sub.add_parser("render", help="path-trace a USD stage to a linear EXR (OCIO scene_linear)")
+    r.add_argument("scene", help="the USD stage (payloads are loaded)")
+    r.add_argument("--out", required=True, help="the EXR to write (linear, working space, with metadata)")
+    r.add_argument("--camera", help="the UsdGeom.Camera prim path (default: the first found)")
+    r.add_argument("--res", nargs=2, type=int, default=(512, 512), metavar=("W", "H"))
+    r.add_argument("--spp", type=int, default=64, help="samples per pixel (default 64)")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--max-depth", type=int, default=8, help="maximum path length in bounces (default 8)")
+    r.add_argument("--display", help="also write this PNG through the OCIO display/view")
+    r.add_argument("--display-name", help="OCIO display for --display (default: the config's)")
+    r.add_argument("--view", help="OCIO view for --display (default: the display's)")
+    r.add_argument("--aov", help="comma-separated AOV layers in the EXR: albedo, normal, depth")
+    r.add_argument("--model", action="append", metavar="MATERIAL=MODEL",
+                   help="render a Material with an analytic model from usd_brdf.models (repeatable)")
+    r.add_argument("--ocio", help="OCIO config URI or path (default: $OCIO, else the pinned built-in)")
+    r.add_argument("--threads", type=int, help="threads on this machine (default: all cores)")
+    where = r.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="render on a local Dask cluster of N worker processes")
+    where.add_argument("--scheduler", help="render on an existing Dask scheduler (tcp://host:port)")
+    r.set_defaults(func=cmd_render)
 
 
 def _one_line_warnings(message, category, filename, lineno, file=None, line=None):

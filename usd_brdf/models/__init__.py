@@ -14,7 +14,7 @@ from .base import BrdfModel, SumModel
 from .diffuse import OrenNayar
 from .fabrics import cotton_shirt, silk_lining, wool_suit
 from .lambert import Lambert
-from .microfacet import GGX
+from .microfacet import GGX, RoughConductor
 from .sheen import CharlieSheen, RetroLobe
 
 MODELS: dict[str, Callable[[], BrdfModel]] = {
@@ -22,6 +22,7 @@ MODELS: dict[str, Callable[[], BrdfModel]] = {
     "ggx": lambda: GGX(alpha_x=0.2, alpha_y=0.2, f0=0.9),
     "ggx_sharp": lambda: GGX(alpha_x=0.05, alpha_y=0.05, f0=0.9, name="ggx_sharp"),
     "ggx_alpha_0.1": lambda: GGX(alpha_x=0.1, alpha_y=0.1, f0=0.9, name="ggx_alpha_0.1"),
+    "rough_gold": lambda: RoughConductor(alpha_x=0.3, alpha_y=0.3, name="rough_gold"),
     "silk_lining": silk_lining,
     "cotton_shirt": cotton_shirt,
     "wool_suit": wool_suit,
@@ -38,6 +39,6 @@ def get_model(name: str) -> BrdfModel:
 
 
 __all__ = [
-    "BrdfModel", "SumModel", "Lambert", "GGX", "OrenNayar", "CharlieSheen", "RetroLobe",
+    "BrdfModel", "SumModel", "Lambert", "GGX", "RoughConductor", "OrenNayar", "CharlieSheen", "RetroLobe",
     "silk_lining", "cotton_shirt", "wool_suit", "MODELS", "get_model", "directional_albedo",
 ]

@@ -75,3 +75,50 @@ class GGX(BrdfModel):
         fr = schlick_fresnel(self.f0, np.sum(wi * h, axis=1))
         scalar = d * g2 / (4.0 * wi[:, 2] * wo[:, 2])
         return fr * scalar[:, None] * self.weight[None, :]
+
+
+def conductor_fresnel(cos_i: np.ndarray, eta: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Unpolarised Fresnel reflectance of a conductor with complex IOR ``eta + i k`` per
+    channel, ``(N, 3)``; exact (the formula of Mitsuba 3's ``fresnel_conductor``)."""
+    c = np.clip(cos_i, 0.0, 1.0)[:, None]
+    c2 = c * c
+    s2 = 1.0 - c2
+    s4 = s2 * s2
+    t1 = eta[None, :] ** 2 - k[None, :] ** 2 - s2
+    a2_b2 = np.sqrt(np.maximum(t1 * t1 + 4.0 * (k[None, :] * eta[None, :]) ** 2, 0.0))
+    a = np.sqrt(np.maximum(0.5 * (a2_b2 + t1), 0.0))
+    term1, term2 = a2_b2 + c2, 2.0 * c * a
+    r_s = (term1 - term2) / np.maximum(term1 + term2, 1e-300)
+    term3, term4 = a2_b2 * c2 + s4, term2 * s2
+    r_p = r_s * (term3 - term4) / np.maximum(term3 + term4, 1e-300)
+    return 0.5 * (r_s + r_p)
+
+
+@dataclass(frozen=True)
+class RoughConductor(BrdfModel):
+    """A rough metal: isotropic or anisotropic GGX, *separable* Smith masking
+    ``G1(wi) G1(wo)`` and the exact conductor Fresnel for complex IOR ``eta + i k``.
+
+    The same BRDF as Mitsuba 3's ``roughconductor`` (``distribution='ggx'``), so the
+    two renderers can be compared on it. Defaults: gold-like RGB IOR.
+    """
+
+    alpha_x: float = 0.3
+    alpha_y: float = 0.3
+    eta: np.ndarray = field(default_factory=lambda: np.array([0.143, 0.374, 1.442]))
+    k: np.ndarray = field(default_factory=lambda: np.array([3.983, 2.385, 1.603]))
+    name: str = "rough_conductor"
+
+    def __post_init__(self):
+        if not (0.0 < self.alpha_x <= 1.0 and 0.0 < self.alpha_y <= 1.0):
+            raise ModelError(f"rough_conductor: alpha must be in (0, 1], got {self.alpha_x}, {self.alpha_y}")
+        object.__setattr__(self, "eta", as_rgb(self.eta))
+        object.__setattr__(self, "k", as_rgb(self.k))
+
+    def _eval_upper(self, wi, wo):
+        h = half_vector(wi, wo)
+        d = ggx_ndf(h, self.alpha_x, self.alpha_y)
+        g = 1.0 / ((1.0 + smith_lambda(wi, self.alpha_x, self.alpha_y))
+                   * (1.0 + smith_lambda(wo, self.alpha_x, self.alpha_y)))
+        fr = conductor_fresnel(np.sum(wi * h, axis=1), self.eta, self.k)
+        return fr * (d * g / (4.0 * wi[:, 2] * wo[:, 2]))[:, None]

@@ -1,0 +1,86 @@
+"""Writing renders: a linear EXR in the working space with its metadata and AOV layers,
+and a display-referred PNG through an OCIO display/view.
+
+The EXR's beauty is ``R, G, B`` (float32, zip); AOVs are extra layers in the same file
+(``albedo.R/G/B``, ``N.X/Y/Z`` world-space shading normals, ``depth.Z`` distance from
+the camera along the ray in scene units), which Nuke and OIIO show as layers. Metadata
+(strings or JSON; OIIO drops doubles): ``oiio:ColorSpace`` and ``usdBrdf:colorSpace``
+(the working space), ``usdBrdf:ocioConfig``, ``usdBrdf:spp``, ``usdBrdf:seed``,
+``usdBrdf:renderTime`` (s), ``usdBrdf:sceneDigest`` (sha256) and ``usdBrdf:render``
+(JSON of every setting). Both files are written atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import atomic_path
+from ..errors import UsdBrdfError
+
+AOV_CHANNELS = {"albedo": ("R", "G", "B"), "normal": ("X", "Y", "Z"), "depth": ("Z",)}
+AOV_LAYER = {"albedo": "albedo", "normal": "N", "depth": "depth"}
+
+
+class FilmError(UsdBrdfError):
+    """A render cannot be written."""
+
+
+def write_exr(path: str | os.PathLike, beauty: np.ndarray, metadata: dict, aovs: dict | None = None) -> None:
+    import OpenImageIO as oiio
+
+    path = Path(path)
+    layers = [np.asarray(beauty, dtype=np.float32)]
+    names = ["R", "G", "B"]
+    for name, image in (aovs or {}).items():
+        image = np.asarray(image, dtype=np.float32)
+        layers.append(image if image.ndim == 3 else image[:, :, None])
+        names += [f"{AOV_LAYER[name]}.{c}" for c in AOV_CHANNELS[name]]
+    pixels = np.ascontiguousarray(np.concatenate(layers, axis=2))
+    h, w, c = pixels.shape
+    spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
+    spec.channelnames = tuple(names)
+    spec.attribute("compression", "zip")
+    for key, value in metadata.items():
+        spec.attribute(key, value if isinstance(value, (str, int)) else json.dumps(value))
+    with atomic_path(path) as tmp:
+        out = oiio.ImageOutput.create(str(tmp))
+        if out is None:
+            raise FilmError(f"{path}: cannot create an EXR writer: {oiio.geterror()}")
+        ok = out.open(str(tmp), spec) and out.write_image(pixels)
+        err = out.geterror()
+        out.close()
+        if not ok:
+            raise FilmError(f"{path}: EXR write failed: {err}")
+
+
+def write_display_png(path: str | os.PathLike, image: np.ndarray, space: str, display: str | None = None,
+                      view: str | None = None, ocio: str | None = None) -> tuple[str, str]:
+    """``image`` (linear, in ``space``) through the display/view transform, as an 8-bit PNG.
+    Returns the (display, view) used."""
+    import OpenImageIO as oiio
+
+    from ..color.ocio import display_view, get_config
+
+    config = get_config(ocio)
+    display = display or config.getDefaultDisplay()
+    view = view or config.getDefaultView(display)
+    shown = display_view(image, space, display, view, ocio)
+    pixels = np.ascontiguousarray(np.round(shown * 255.0).astype(np.uint8))
+    h, w, _ = pixels.shape
+    spec = oiio.ImageSpec(w, h, 3, oiio.UINT8)
+    spec.attribute("usdBrdf:display", display)
+    spec.attribute("usdBrdf:view", view)
+    with atomic_path(path) as tmp:
+        out = oiio.ImageOutput.create(str(tmp))
+        if out is None:
+            raise FilmError(f"{path}: cannot create a PNG writer: {oiio.geterror()}")
+        ok = out.open(str(tmp), spec) and out.write_image(pixels)
+        err = out.geterror()
+        out.close()
+        if not ok:
+            raise FilmError(f"{path}: PNG write failed: {err}")
+    return display, view

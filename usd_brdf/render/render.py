@@ -1,0 +1,150 @@
+"""Rendering a USD stage to an image: samples in fixed chunks, merged in a fixed order.
+
+The ``spp`` samples of every pixel are cut into chunks of ``CHUNK_SPP`` (the last may
+be shorter); each chunk is the per-pixel sum over its samples, and the image is the
+sum of the chunks in chunk order divided by ``spp``. The chunks do not depend on who
+renders them, threads here or Dask workers (:mod:`.distributed`), so a seed gives
+one image, bit for bit, whatever the number of workers.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .tracer import RenderSettings, Tracer
+
+CHUNK_SPP = 4
+
+
+@dataclass
+class RenderResult:
+    image: np.ndarray                    # (H, W, 3) float32 radiance in ``working_space``
+    settings: RenderSettings
+    seconds: float
+    working_space: str
+    scene_digest: str
+    aovs: dict = field(default_factory=dict)
+    paths: int = 0
+
+
+def chunks(spp: int, chunk_spp: int = CHUNK_SPP) -> list[tuple[int, int]]:
+    """Sample ranges ``[start, stop)`` covering ``0..spp`` in order."""
+    return [(s, min(s + chunk_spp, spp)) for s in range(0, spp, chunk_spp)]
+
+
+def merge(chunk_sums: list[np.ndarray], spp: int) -> np.ndarray:
+    """The image from per-chunk pixel sums, added in chunk order."""
+    total = np.zeros_like(chunk_sums[0])
+    for part in chunk_sums:
+        total += part
+    return (total / spp).astype(np.float32)
+
+
+def scene_digest(path: str | os.PathLike) -> str:
+    """sha256 of the flattened stage and of every table and texture file it uses."""
+    from pxr import Sdf, Usd, UsdUtils
+
+    stage = Usd.Stage.Open(str(path), Usd.Stage.LoadAll)
+    h = hashlib.sha256(stage.Flatten().ExportToString().encode())
+    _, assets, _ = UsdUtils.ComputeAllDependencies(Sdf.AssetPath(str(path)))
+    for asset in sorted(set(assets)):
+        if Path(asset).is_file():
+            h.update(Path(asset).read_bytes())
+    return h.hexdigest()
+
+
+def render_scene(tracer: Tracer, settings: RenderSettings, progress=None) -> np.ndarray:
+    """All chunks on this machine's threads, merged in order."""
+    parts = [tracer.render_samples(settings, lo, hi, progress) for lo, hi in chunks(settings.spp)]
+    return merge(parts, settings.spp)
+
+
+def aov_pass(tracer: Tracer, settings: RenderSettings, names: list[str], samples: int = 4) -> dict:
+    """First-hit AOVs averaged over ``samples`` jittered rays per pixel: ``albedo`` (the
+    BSDF's directional albedo estimated from one sample each, working space),
+    ``normal`` (world shading normal), ``depth`` (distance along the ray; 0 on a miss)."""
+    from . import rng
+
+    w, h = settings.width, settings.height
+    pixels = np.repeat(np.arange(w * h), samples)
+    ids = pixels.astype(np.uint64) * np.uint64(samples) + np.tile(np.arange(samples), w * h).astype(np.uint64)
+    px = pixels % w + rng.uniform(settings.seed ^ 0xA0F, ids, 0)
+    py = pixels // w + rng.uniform(settings.seed ^ 0xA0F, ids, 1)
+    o, d, _ = tracer.scene.camera.rays(px, py, w, h)
+    t, prim, bu, bv = tracer._intersect(o, d)
+    hit = prim >= 0
+    out = {}
+    albedo = np.zeros((len(o), 3))
+    normal = np.zeros((len(o), 3))
+    if np.any(hit):
+        p, frame, ng, wo, mats = tracer._shading(prim[hit], bu[hit], bv[hit], d[hit])
+        normal[hit] = frame[:, 2]
+        if "albedo" in names:
+            u = [rng.uniform(settings.seed ^ 0xA0F, ids[hit], 2 + k) for k in range(3)]
+            values = np.zeros((int(hit.sum()), 3))
+            for m in np.unique(mats):
+                sel = mats == m
+                bsdf = tracer.scene.materials[m].bsdf
+                wi, pdf, ok = bsdf.sample(wo[sel], u[0][sel], u[1][sel], u[2][sel])
+                f = bsdf.eval(wi, wo[sel])
+                values[sel] = np.where(ok[:, None], f * wi[:, 2:3] / np.maximum(pdf, 1e-300)[:, None], 0.0)
+            albedo[hit] = values
+    if "albedo" in names:
+        out["albedo"] = albedo.reshape(h, w, samples, 3).mean(axis=2)
+    if "normal" in names:
+        out["normal"] = normal.reshape(h, w, samples, 3).mean(axis=2)
+    if "depth" in names:
+        out["depth"] = np.where(hit, t, 0.0).reshape(h, w, samples).mean(axis=2)
+    return out
+
+
+def render_file(scene_path: str | os.PathLike, settings: RenderSettings, camera: str | None = None,
+                overrides: dict | None = None, aovs: list[str] | None = None, ocio: str | None = None,
+                progress_factory=None, scheduler: str | None = None, workers: int | None = None,
+                working_space: str | None = None) -> RenderResult:
+    """Load, render (threads, or Dask when ``scheduler``/``workers`` asks for it) and return the image."""
+    from .scene import load_scene
+
+    start = time.perf_counter()
+    scene = load_scene(scene_path, camera=camera, overrides=overrides, ocio=ocio, working_space=working_space)
+    if scene.camera is None:
+        from .scene import SceneError
+
+        raise SceneError(f"{scene_path}: no UsdGeom.Camera to render from")
+    tracer = Tracer(scene)
+    total_paths = settings.width * settings.height * settings.spp
+    if scheduler is not None or (workers is not None and workers > 1):
+        from .distributed import render_distributed
+
+        image = render_distributed(scene_path, settings, camera, overrides, ocio, scheduler, workers,
+                                   progress_factory, working_space)
+    else:
+        bar = progress_factory(total_paths) if progress_factory else None
+        image = render_scene(tracer, settings, bar.update if bar else None)
+        if bar:
+            bar.close()
+    extra = aov_pass(tracer, settings, aovs) if aovs else {}
+    seconds = time.perf_counter() - start
+    return RenderResult(image, settings, seconds, scene.working_space, scene_digest(scene_path), extra, total_paths)
+
+
+def metadata(result: RenderResult, scene_path, ocio: str | None) -> dict:
+    from ..color.ocio import config_uri
+
+    return {
+        "oiio:ColorSpace": result.working_space,
+        "usdBrdf:colorSpace": result.working_space,
+        "usdBrdf:ocioConfig": config_uri(ocio),
+        "usdBrdf:spp": int(result.settings.spp),
+        "usdBrdf:seed": int(result.settings.seed),
+        "usdBrdf:renderTime": f"{result.seconds:.3f}",
+        "usdBrdf:sceneDigest": result.scene_digest,
+        "usdBrdf:scene": str(scene_path),
+        "usdBrdf:render": asdict(result.settings),
+    }

@@ -1,0 +1,278 @@
+"""The wavefront path tracer: numpy for shading, Embree for rays.
+
+A batch of paths advances one bounce at a time. At every vertex:
+
+1. **Emission found by the path**: rays that miss the geometry see the lights at
+   infinity (dome, distant cones); rays that pass an area light see it. Beyond the
+   camera ray, emission is weighted by the power heuristic against light sampling.
+2. **Next-event estimation**: one light chosen uniformly, a direction sampled from it,
+   a shadow ray; weighted by the power heuristic against BSDF sampling (weight 1 for
+   delta lights).
+3. **BSDF sampling** continues the path; the throughput takes ``f cos / pdf``.
+4. **Russian roulette** from ``RR_DEPTH`` on, with survival ``min(0.95, max T)``.
+
+Shading is two-sided: the shading frame turns to the side the path arrives from.
+Embree's ``tnear`` is fixed at 0, so every secondary ray starts ``offset`` away from
+the surface along the geometric normal, on the side it leaves toward. A path's
+random numbers are a pure function of (seed, pixel, sample, dimension)
+(:mod:`.rng`), and a batch's pixel sums add its samples in a fixed order: the image
+does not depend on how the work is split.
+
+Radiance is in the scene's linear RGB (the lights' and materials' colour space).
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..frames import local_frame
+from . import rng
+from .sampling import power_heuristic
+
+RR_DEPTH = 3
+OFFSET_SCALE = 2e-5              # ray-origin offset, relative to the scene's extent
+FAR = 1e30
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    width: int = 256
+    height: int = 256
+    spp: int = 16
+    seed: int = 0
+    max_depth: int = 8              # scattering events per path (Mitsuba's max_depth is this + 1)
+    threads: int = 2
+    batch_pixels: int = 4096
+
+
+class Tracer:
+    """A scene made ready to trace: its Embree BVH and per-triangle shading arrays."""
+
+    def __init__(self, scene):
+        from embreex import rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+
+        if scene.camera is None:
+            raise ValueError(f"{scene.source}: no UsdGeom.Camera to render from")
+        self.scene = scene
+        self.embree = rtcore_scene.EmbreeScene()
+        if scene.n_triangles:
+            vertices = scene.positions.reshape(-1, 3).astype(np.float32)
+            faces = np.arange(len(vertices), dtype=np.int32).reshape(-1, 3)
+            TriangleMesh(self.embree, vertices, faces)
+        lo, hi = scene.bounds()
+        self.extent = float(max(np.max(np.abs(lo)), np.max(np.abs(hi)), np.linalg.norm(hi - lo), 1e-3))
+        self.offset = OFFSET_SCALE * self.extent
+        self.ng = scene.geometric_normals()
+        self.lights = list(scene.lights)
+        self.area_lights = [light for light in self.lights if not light.infinite]
+        self.infinite_lights = [light for light in self.lights if light.infinite]
+        emission = np.array([m.emission for m in scene.materials], dtype=np.float64).reshape(-1, 3)
+        self.emissive = emission if np.any(emission > 0.0) else None
+        if scene.n_triangles:                        # commit the BVH before threads share it
+            self._intersect(np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]))
+
+    # --- rays -------------------------------------------------------------------
+
+    def _intersect(self, o, d):
+        if not self.scene.n_triangles:
+            n = len(o)
+            return np.full(n, np.inf), np.full(n, -1, np.int64), np.zeros(n), np.zeros(n)
+        hit = self.embree.run(o.astype(np.float32), d.astype(np.float32), output=1)
+        prim = hit["primID"].astype(np.int64)
+        t = np.where(prim >= 0, hit["tfar"].astype(np.float64), np.inf)
+        return t, prim, hit["u"].astype(np.float64), hit["v"].astype(np.float64)
+
+    def _occluded(self, o, d, dist):
+        if not self.scene.n_triangles or len(o) == 0:
+            return np.zeros(len(o), bool)
+        dists = np.minimum(dist, FAR).astype(np.float32)
+        return self.embree.run(o.astype(np.float32), d.astype(np.float32), query="OCCLUDED", dists=dists) >= 0
+
+    # --- a batch of paths ---------------------------------------------------------
+
+    def radiance(self, pixels: np.ndarray, samples: np.ndarray, settings: RenderSettings) -> np.ndarray:
+        """Radiance ``(N, 3)`` of the paths (pixel index, sample index) of one batch."""
+        w, h = settings.width, settings.height
+        path_id = pixels.astype(np.uint64) * np.uint64(settings.spp) + samples.astype(np.uint64)
+        seed = settings.seed
+        px = (pixels % w) + rng.uniform(seed, path_id, 0)
+        py = (pixels // w) + rng.uniform(seed, path_id, 1)
+        o, d, t_max = self.scene.camera.rays(px, py, w, h)
+        n = len(pixels)
+        L = np.zeros((n, 3))
+        T = np.ones((n, 3))
+        alive = np.arange(n)
+        prev_pdf = np.zeros(n)              # BSDF density of the last bounce (0: camera ray)
+        prev_p = o.copy()
+        for depth in range(settings.max_depth + 1):
+            if len(alive) == 0:
+                break
+            t, prim, bu, bv = self._intersect(o, d)
+            if depth == 0:                                   # the far clipping plane
+                t = np.where(t <= t_max, t, np.inf)
+                prim = np.where(np.isfinite(t), prim, -1)
+            self._add_emission(L, T, alive, o, d, t, prim, prev_pdf, prev_p, depth)
+            if self.emissive is not None:                   # emissive surfaces: found only by the path
+                hits = prim >= 0
+                L[alive[hits]] += T[alive[hits]] * self.emissive[self.scene.material_ids[prim[hits]]]
+            if depth == settings.max_depth:                  # the last ray only collects emission
+                break
+            keep = prim >= 0
+            alive, d, prim, bu, bv = alive[keep], d[keep], prim[keep], bu[keep], bv[keep]
+            if len(alive) == 0:
+                break
+            T_a, pid = T[alive], path_id[alive]
+            p, frame, ng, wo, mats = self._shading(prim, bu, bv, d)
+            contrib, new_d, new_pdf, throughput, ok = self._scatter(p, frame, ng, wo, mats, pid, depth, seed)
+            L[alive] += T_a * contrib
+            T_a = T_a * throughput
+            if depth + 1 >= RR_DEPTH:
+                q = np.clip(T_a.max(axis=1), 0.0, 0.95)
+                survive = rng.uniform(seed, pid, rng.bounce_dim(depth, 6)) < q
+                ok &= survive
+                T_a = T_a / np.maximum(q, 1e-12)[:, None]
+            ok &= np.all(np.isfinite(T_a), axis=1) & (T_a.max(axis=1) > 0.0)
+            T[alive] = T_a
+            side = np.sign(np.sum(new_d * ng, axis=1))[:, None]
+            prev_p = p[ok]
+            o = (p + ng * side * self.offset)[ok]
+            d = new_d[ok]
+            prev_pdf = new_pdf[ok]
+            alive = alive[ok]
+        return L
+
+    def _add_emission(self, L, T, alive, o, d, t, prim, prev_pdf, prev_p, depth):
+        """Emission reached by the rays of this bounce (area lights before ``t``; infinite lights on a miss)."""
+        n_lights = max(len(self.lights), 1)
+        for light in self.area_lights:
+            t_l, Le = light.intersect(o, d)
+            seen = t_l < t
+            if not np.any(seen):
+                continue
+            weight = np.ones(len(o)) if depth == 0 else \
+                power_heuristic(prev_pdf, light.pdf(prev_p, d, t_l) / n_lights)
+            L[alive[seen]] += T[alive[seen]] * Le[seen] * weight[seen, None]
+        miss = prim < 0
+        if not np.any(miss):
+            return
+        for light in self.infinite_lights:
+            _, Le = light.intersect(o[miss], d[miss])
+            if depth == 0:
+                weight = np.ones(int(miss.sum()))
+            else:
+                weight = power_heuristic(prev_pdf[miss], light.pdf(prev_p[miss], d[miss], t[miss]) / n_lights)
+            L[alive[miss]] += T[alive[miss]] * Le * weight[:, None]
+
+    def _shading(self, prim, bu, bv, d):
+        """Hit points, two-sided shading frames, geometric normals facing the path, local wo, material ids."""
+        s = self.scene
+        b0 = 1.0 - bu - bv
+        corners = s.positions[prim]
+        p = b0[:, None] * corners[:, 0] + bu[:, None] * corners[:, 1] + bv[:, None] * corners[:, 2]
+        nc = s.normals[prim]
+        ns = b0[:, None] * nc[:, 0] + bu[:, None] * nc[:, 1] + bv[:, None] * nc[:, 2]
+        ns /= np.maximum(np.linalg.norm(ns, axis=1, keepdims=True), 1e-300)
+        ng = self.ng[prim]
+        wo_w = -d
+        ng = np.where((np.sum(ng * wo_w, axis=1) < 0.0)[:, None], -ng, ng)
+        ns = np.where((np.sum(ns * ng, axis=1) < 0.0)[:, None], -ns, ns)
+        mats = s.material_ids[prim]
+        frame = local_frame(ns, s.tangents[prim])
+        rotation = np.array([m.tangent_rotation for m in s.materials])[mats]
+        if np.any(rotation != 0.0):
+            c, si = np.cos(rotation)[:, None], np.sin(rotation)[:, None]
+            t_rot = c * frame[:, 0] + si * frame[:, 1]
+            b_rot = -si * frame[:, 0] + c * frame[:, 1]
+            frame = np.stack([t_rot, b_rot, frame[:, 2]], axis=1)
+        wo = np.einsum("nij,nj->ni", frame, wo_w)
+        return p, frame, ng, wo, mats
+
+    def _scatter(self, p, frame, ng, wo, mats, pid, depth, seed):
+        """NEE contribution ``(N, 3)`` (without the path throughput), and the continuation:
+        new world direction, its BSDF density, the throughput factor and validity."""
+        n = len(p)
+        contrib = np.zeros((n, 3))
+        new_d = np.zeros((n, 3))
+        new_pdf = np.zeros(n)
+        factor = np.zeros((n, 3))
+        ok = np.zeros(n, bool)
+        u = [rng.uniform(seed, pid, rng.bounce_dim(depth, k)) for k in range(6)]
+        light_ix = np.minimum((u[0] * len(self.lights)).astype(np.int64), len(self.lights) - 1) \
+            if self.lights else None
+        for m in np.unique(mats):
+            sel = np.nonzero(mats == m)[0]
+            bsdf = self.scene.materials[m].bsdf
+            if self.lights:
+                contrib[sel] = self._nee(p[sel], frame[sel], ng[sel], wo[sel], bsdf, light_ix[sel],
+                                         u[1][sel], u[2][sel])
+            wi, pdf, valid = bsdf.sample(wo[sel], u[3][sel], u[4][sel], u[5][sel])
+            wi_w = np.einsum("nji,nj->ni", frame[sel], wi)
+            valid &= np.sum(wi_w * ng[sel], axis=1) > 0.0        # no leaks through the geometric surface
+            f = bsdf.eval(wi, wo[sel])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                weight = np.where(valid[:, None], f * wi[:, 2:3] / np.maximum(pdf, 1e-300)[:, None], 0.0)
+            new_d[sel], new_pdf[sel], factor[sel], ok[sel] = wi_w, pdf, weight, valid
+        return contrib, new_d, new_pdf, factor, ok
+
+    def _nee(self, p, frame, ng, wo, bsdf, light_ix, u1, u2):
+        out = np.zeros((len(p), 3))
+        n_lights = len(self.lights)
+        for k, light in enumerate(self.lights):
+            sel = np.nonzero(light_ix == k)[0]
+            if len(sel) == 0:
+                continue
+            wi_w, dist, Li, pdf_l = light.sample(p[sel], u1[sel], u2[sel])
+            wi = np.einsum("nij,nj->ni", frame[sel], wi_w)
+            f = bsdf.eval(wi, wo[sel])
+            cos = wi[:, 2]
+            useful = (pdf_l > 0.0) & (cos > 0.0) & (np.sum(wi_w * ng[sel], axis=1) > 0.0) & (f.max(axis=1) > 0.0) \
+                & (Li.max(axis=1) > 0.0)
+            if not np.any(useful):
+                continue
+            idx = np.nonzero(useful)[0]
+            origin = p[sel][idx] + ng[sel][idx] * self.offset
+            shadow_dist = np.where(np.isfinite(dist[idx]), dist[idx] * (1.0 - 1e-4) - self.offset, FAR)
+            blocked = self._occluded(origin, wi_w[idx], shadow_dist)
+            idx = idx[~blocked]
+            pdf_sel = pdf_l[idx] / n_lights
+            if light.delta:
+                weight = np.ones(len(idx))
+            else:
+                weight = power_heuristic(pdf_sel, bsdf.pdf(wi[idx], wo[sel][idx]))
+            out[sel[idx]] = f[idx] * cos[idx, None] * Li[idx] * (weight / pdf_sel)[:, None]
+        return out
+
+    # --- images ---------------------------------------------------------------------
+
+    def render_samples(self, settings: RenderSettings, sample_start: int, sample_stop: int,
+                       progress=None) -> np.ndarray:
+        """The sum over samples ``[sample_start, sample_stop)`` of every pixel's radiance,
+        ``(height, width, 3)`` float64. Batches run on ``settings.threads`` threads; each
+        batch's pixel sums are independent of the split."""
+        w, h = settings.width, settings.height
+        n_pix = w * h
+        n_s = sample_stop - sample_start
+        per_batch = max(1, settings.batch_pixels // max(n_s, 1)) if n_s <= settings.batch_pixels else 1
+        batches = [(lo, min(lo + per_batch, n_pix)) for lo in range(0, n_pix, per_batch)]
+        out = np.zeros((n_pix, 3))
+
+        def run(batch):
+            lo, hi = batch
+            pixels = np.repeat(np.arange(lo, hi), n_s)
+            samples = np.tile(np.arange(sample_start, sample_stop), hi - lo)
+            radiance = self.radiance(pixels, samples, settings)
+            out[lo:hi] = radiance.reshape(hi - lo, n_s, 3).sum(axis=1)
+            if progress is not None:
+                progress((hi - lo) * n_s)
+
+        if settings.threads <= 1:
+            for b in batches:
+                run(b)
+        else:
+            with ThreadPoolExecutor(settings.threads) as pool:
+                list(pool.map(run, batches))
+        return out.reshape(h, w, 3)
