@@ -8,9 +8,9 @@ longitude +pi/2 is +X:
     d = (cos(lat) sin(lon), sin(lat), cos(lat) cos(lon))
 
 The map is piecewise constant per pixel (no filtering), so lookup and density agree
-exactly. Sampling draws a pixel from the 2D distribution of luminance x sin(theta)
-(a marginal CDF over rows, a conditional CDF per row; Pharr, Jakob & Humphreys,
-PBRT 4th ed., 12.5), then a uniform point in it; the density per steradian is
+exactly. Sampling draws a pixel with probability proportional to luminance x
+sin(theta) (Walker's alias method, Vose's construction: O(1) per sample), then a
+uniform point in it; the density per steradian is
 ``p_pixel W H / (2 pi^2 sin(theta))``. A small sun in the probe is therefore drawn
 in proportion to its power, which keeps it from making fireflies.
 """
@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 LUMA = np.array([0.2126, 0.7152, 0.0722])     # Rec.709 weights: only used to build the sampling density
 
@@ -36,68 +37,127 @@ class Environment:
         if rad.ndim != 3 or rad.shape[2] != 3 or rad.shape[0] < 1 or rad.shape[1] < 1:
             raise ValueError(f"environment: expected (H, W, 3) radiance, got {rad.shape}")
         object.__setattr__(self, "radiance", rad)
+        object.__setattr__(self, "to_world", np.ascontiguousarray(self.to_world, dtype=np.float64))
         h, w, _ = rad.shape
         sin_theta = np.sin(np.pi * (np.arange(h) + 0.5) / h)
         weight = np.maximum(rad.astype(np.float64) @ LUMA, 0.0) * sin_theta[:, None]
         if not np.any(weight > 0):
             weight = np.broadcast_to(sin_theta[:, None], (h, w)).copy()
-        row_sums = weight.sum(axis=1)
-        object.__setattr__(self, "_row_cdf", _cdf(row_sums))
-        col_cdf = np.stack([_cdf(r) for r in weight])
-        object.__setattr__(self, "_col_cdf_flat", (col_cdf + np.arange(h)[:, None]).ravel())
-        object.__setattr__(self, "_p_pixel", weight / weight.sum())
+        p_pixel = (weight / weight.sum()).ravel()
+        prob, alias = _alias_table(p_pixel)
+        object.__setattr__(self, "_p_pixel", p_pixel)
+        object.__setattr__(self, "_prob", prob)
+        object.__setattr__(self, "_alias", alias)
+        object.__setattr__(self, "_flat", rad.reshape(-1, 3))
 
     @property
     def shape(self) -> tuple[int, int]:
         return self.radiance.shape[:2]
 
-    def _pixel(self, d_world: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        d = d_world @ self.to_world.T                       # world -> dome frame
-        h, w = self.shape
-        lon = np.arctan2(d[:, 0], d[:, 2])
-        lat = np.arcsin(np.clip(d[:, 1], -1.0, 1.0))
-        x = np.clip(((np.pi - lon) / (2.0 * np.pi) * w).astype(np.int64), 0, w - 1)
-        y = np.clip(((0.5 * np.pi - lat) / np.pi * h).astype(np.int64), 0, h - 1)
-        return y, x, np.cos(lat)
-
     def eval(self, d_world: np.ndarray) -> np.ndarray:
         """Radiance arriving from world directions ``d_world`` (pointing away from the scene), ``(N, 3)``."""
-        y, x, _ = self._pixel(d_world)
-        return self.radiance[y, x].astype(np.float64)
+        return self.eval_pdf(d_world)[0]
 
     def pdf(self, d_world: np.ndarray) -> np.ndarray:
         """Density per steradian of :meth:`sample` producing ``d_world``."""
-        y, x, sin_theta = self._pixel(d_world)
+        return self.eval_pdf(d_world)[1]
+
+    def eval_pdf(self, d_world: np.ndarray):
+        """Radiance ``(N, 3)`` and sampling density per steradian for world directions."""
+        n = len(d_world)
+        radiance, pdf = np.empty((n, 3)), np.empty(n)
         h, w = self.shape
-        return self._p_pixel[y, x] * (w * h) / (2.0 * np.pi ** 2 * np.maximum(sin_theta, 1e-12))
+        _lookup(self._p_pixel, self._flat, w, h, self.to_world, np.ascontiguousarray(d_world, np.float64),
+                radiance, pdf)
+        return radiance, pdf
 
     def sample(self, u1: np.ndarray, u2: np.ndarray):
-        """World directions, their radiance ``(N, 3)`` and density per steradian."""
+        """World directions, their radiance ``(N, 3)`` and density per steradian: a pixel by
+        Walker's alias method (O(1) per sample), then a point uniform in it."""
+        n = len(u1)
+        d, radiance, pdf = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
         h, w = self.shape
-        y = np.minimum(np.searchsorted(self._row_cdf, u1, side="right") - 1, h - 1)
-        y = np.maximum(y, 0)
-        lo, hi = self._row_cdf[y], self._row_cdf[y + 1]
-        v = (y + np.clip((u1 - lo) / np.maximum(hi - lo, 1e-300), 0.0, 1.0)) / h
-        # Every row's CDF lies in [0, 1]; offset by the row number they form one sorted array.
-        flat = self._col_cdf_flat
-        idx = np.searchsorted(flat, y + u2, side="right") - 1
-        x = np.clip(idx - y * (w + 1), 0, w - 1)
-        base = y * (w + 1) + x
-        lo, hi = flat[base] - y, flat[base + 1] - y
-        u = (x + np.clip((u2 - lo) / np.maximum(hi - lo, 1e-300), 0.0, 1.0)) / w
-        lon, lat = np.pi - 2.0 * np.pi * u, 0.5 * np.pi - np.pi * v
-        d = np.stack([np.cos(lat) * np.sin(lon), np.sin(lat), np.cos(lat) * np.cos(lon)], axis=-1)
-        sin_theta = np.maximum(np.cos(lat), 1e-12)
-        pdf = self._p_pixel[y, x] * (w * h) / (2.0 * np.pi ** 2 * sin_theta)
-        return d @ self.to_world, self.radiance[y, x].astype(np.float64), pdf
+        _sample(self._prob, self._alias, self._p_pixel, self._flat, w, h, self.to_world,
+                np.ascontiguousarray(u1, np.float64), np.ascontiguousarray(u2, np.float64), d, radiance, pdf)
+        return d, radiance, pdf
 
 
-def _cdf(weights: np.ndarray) -> np.ndarray:
-    """A CDF with a leading 0 and a trailing 1; all-zero weights give a uniform one."""
-    total = weights.sum()
-    if total <= 0:
-        weights = np.ones_like(weights)
-        total = weights.sum()
-    cdf = np.concatenate([[0.0], np.cumsum(weights) / total])
-    cdf[-1] = 1.0
-    return cdf
+def _alias_table(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vose's alias table for the discrete distribution ``p`` (sums to 1)."""
+    n = len(p)
+    scaled = p * n
+    prob = np.ones(n)
+    alias = np.arange(n, dtype=np.int64)
+    _vose(scaled, prob, alias)
+    return prob, alias
+
+
+@njit(cache=True, nogil=True)
+def _vose(scaled, prob, alias):
+    n = len(scaled)
+    small = np.empty(n, np.int64)
+    large = np.empty(n, np.int64)
+    ns = nl = 0
+    for i in range(n):
+        if scaled[i] < 1.0:
+            small[ns] = i
+            ns += 1
+        else:
+            large[nl] = i
+            nl += 1
+    while ns > 0 and nl > 0:
+        ns -= 1
+        s = small[ns]
+        g = large[nl - 1]
+        prob[s] = scaled[s]
+        alias[s] = g
+        scaled[g] = (scaled[g] + scaled[s]) - 1.0
+        if scaled[g] < 1.0:
+            nl -= 1
+            small[ns] = g
+            ns += 1
+    for k in range(nl):
+        prob[large[k]] = 1.0
+    for k in range(ns):
+        prob[small[k]] = 1.0
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _sample(prob, alias, p_pixel, flat, w, h, rot, u1, u2, d_out, rad_out, pdf_out):
+    n_pix = w * h
+    for k in range(len(u1)):
+        x = u1[k] * n_pix
+        i = min(int(x), n_pix - 1)
+        f = x - i
+        if f < prob[i]:
+            cell, v = i, f / prob[i]
+        else:
+            cell, v = alias[i], (f - prob[i]) / (1.0 - prob[i])
+        row, col = cell // w, cell % w
+        u = (col + min(max(v, 0.0), 1.0)) / w
+        vv = (row + u2[k]) / h
+        lon = np.pi - 2.0 * np.pi * u
+        lat = 0.5 * np.pi - np.pi * vv
+        cl = np.cos(lat)
+        dx, dy, dz = cl * np.sin(lon), np.sin(lat), cl * np.cos(lon)
+        for a in range(3):
+            d_out[k, a] = dx * rot[0, a] + dy * rot[1, a] + dz * rot[2, a]
+            rad_out[k, a] = flat[cell, a]
+        pdf_out[k] = p_pixel[cell] * n_pix / (2.0 * np.pi * np.pi * max(cl, 1e-12))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _lookup(p_pixel, flat, w, h, rot, d, rad_out, pdf_out):
+    n_pix = w * h
+    for k in range(len(d)):
+        x = d[k, 0] * rot[0, 0] + d[k, 1] * rot[0, 1] + d[k, 2] * rot[0, 2]
+        y = d[k, 0] * rot[1, 0] + d[k, 1] * rot[1, 1] + d[k, 2] * rot[1, 2]
+        z = d[k, 0] * rot[2, 0] + d[k, 1] * rot[2, 1] + d[k, 2] * rot[2, 2]
+        lon = np.arctan2(x, z)
+        lat = np.arcsin(min(max(y, -1.0), 1.0))
+        col = min(max(int((np.pi - lon) / (2.0 * np.pi) * w), 0), w - 1)
+        row = min(max(int((0.5 * np.pi - lat) / np.pi * h), 0), h - 1)
+        cell = row * w + col
+        for a in range(3):
+            rad_out[k, a] = flat[cell, a]
+        pdf_out[k] = p_pixel[cell] * n_pix / (2.0 * np.pi * np.pi * max(np.cos(lat), 1e-12))

@@ -45,7 +45,7 @@ class RenderSettings:
     seed: int = 0
     max_depth: int = 8              # scattering events per path (Mitsuba's max_depth is this + 1)
     threads: int = 2
-    batch_pixels: int = 4096
+    batch_paths: int = 16384        # paths traced together (numpy overhead against cache size)
 
 
 class Tracer:
@@ -256,7 +256,7 @@ class Tracer:
         w, h = settings.width, settings.height
         n_pix = w * h
         n_s = sample_stop - sample_start
-        per_batch = max(1, settings.batch_pixels // max(n_s, 1)) if n_s <= settings.batch_pixels else 1
+        per_batch = max(1, settings.batch_paths // max(n_s, 1)) if n_s <= settings.batch_paths else 1
         batches = [(lo, min(lo + per_batch, n_pix)) for lo in range(0, n_pix, per_batch)]
         out = np.zeros((n_pix, 3))
 
