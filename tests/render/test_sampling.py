@@ -175,6 +175,12 @@ def test_environment_pdf_integrates_to_one_and_favours_the_sun(city):
     total = np.sum(city.pdf(local @ city.to_world).reshape(h, w) * omega[:, None])
     assert total == pytest.approx(1.0, abs=1e-3)
     rng = np.random.default_rng(2)
-    d, radiance, pdf = city.sample(rng.random(200_000), rng.random(200_000))
-    estimate = (radiance @ np.array([0.2126, 0.7152, 0.0722])) / pdf
-    assert estimate.std() / estimate.mean() < 0.2
+    luma = np.array([0.2126, 0.7152, 0.0722])
+    d, radiance, pdf = city.sample(rng.random(500_000), rng.random(500_000))
+    estimate = (radiance @ luma) / pdf
+    assert estimate.max() / estimate.mean() < 5.0               # bounded: no fireflies from the sun
+    v = rng.normal(size=(500_000, 3))
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    uniform = (city.eval(v) @ luma) * 4 * np.pi                 # what uniform sampling would give
+    assert uniform.max() / uniform.mean() > 1000.0
+    assert estimate.std() / estimate.mean() < 0.02 * uniform.std() / uniform.mean()

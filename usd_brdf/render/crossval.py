@@ -122,6 +122,27 @@ def write_ply(path: Path, points: np.ndarray, tris: np.ndarray, normals: np.ndar
     path.write_bytes(header + vertices.tobytes() + faces.tobytes())
 
 
+def plain_probe(src: str | os.PathLike, dst: str | os.PathLike) -> Path:
+    """A copy of the probe with RGB pixels only. Mitsuba 3 converts an EXR by its
+    ``chromaticities`` attribute, usd_brdf reads pixels in the colour space USD names
+    (linear Rec.709 by default); the shipped probes carry Photoshop's D50-adapted sRGB
+    chromaticities, so without this copy the two would light with different colours."""
+    import OpenImageIO as oiio
+
+    from ..atomic import atomic_path
+    from .scene import read_latlong
+
+    pixels = read_latlong(str(src))
+    spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], 3, oiio.FLOAT)
+    spec.attribute("compression", "zip")
+    with atomic_path(dst) as tmp:
+        buf = oiio.ImageBuf(spec)
+        buf.set_pixels(oiio.ROI(), pixels)
+        if not buf.write(str(tmp)):
+            raise OSError(f"{dst}: {buf.geterror()}")
+    return Path(dst)
+
+
 def horizontal_fov_deg() -> float:
     return float(np.degrees(2.0 * np.arctan(0.5 * APERTURE / FOCAL)))
 

@@ -7,12 +7,14 @@ longitude +pi/2 is +X:
 
     d = (cos(lat) sin(lon), sin(lat), cos(lat) cos(lon))
 
-The map is piecewise constant per pixel (no filtering), so lookup and density agree
-exactly. Sampling draws a pixel with probability proportional to luminance x
-sin(theta) (Walker's alias method, Vose's construction: O(1) per sample), then a
-uniform point in it; the density per steradian is
-``p_pixel W H / (2 pi^2 sin(theta))``. A small sun in the probe is therefore drawn
-in proportion to its power, which keeps it from making fireflies.
+Radiance is interpolated bilinearly between pixel centres (as Mitsuba 3 does); the
+sampling density is piecewise constant per pixel, and both agree on which pixel a
+direction falls in. Sampling draws a pixel with probability proportional to
+sin(theta) times the largest luminance among the pixel and its 8 neighbours (all
+that bilinear interpolation inside it can reach; Walker's alias method, Vose's
+construction: O(1) per sample), then a uniform point in it; the density per
+steradian is ``p_pixel W H / (2 pi^2 sin(theta))``. Radiance over density stays
+bounded, so a one-pixel sun in the probe makes no fireflies.
 """
 
 from __future__ import annotations
@@ -40,7 +42,14 @@ class Environment:
         object.__setattr__(self, "to_world", np.ascontiguousarray(self.to_world, dtype=np.float64))
         h, w, _ = rad.shape
         sin_theta = np.sin(np.pi * (np.arange(h) + 0.5) / h)
-        weight = np.maximum(rad.astype(np.float64) @ LUMA, 0.0) * sin_theta[:, None]
+        luminance = np.maximum(rad.astype(np.float64) @ LUMA, 0.0)
+        # Bilinear radiance inside a pixel mixes its 3x3 neighbours: weighting each pixel by
+        # the brightest of them bounds radiance / pdf, so a one-pixel sun makes no fireflies.
+        padded = np.pad(luminance, ((1, 1), (0, 0)), mode="edge")
+        padded = np.concatenate([padded[:, -1:], padded, padded[:, :1]], axis=1)
+        support = np.max(np.stack([padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
+                                   for dy in (-1, 0, 1) for dx in (-1, 0, 1)]), axis=0)
+        weight = support * sin_theta[:, None]
         if not np.any(weight > 0):
             weight = np.broadcast_to(sin_theta[:, None], (h, w)).copy()
         p_pixel = (weight / weight.sum()).ravel()
@@ -122,6 +131,24 @@ def _vose(scaled, prob, alias):
         prob[small[k]] = 1.0
 
 
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _bilinear(flat, w, h, u, v, out, k):
+    """Bilinear radiance at lat-long coordinates (u, v) in [0, 1]: pixel centres at
+    (x + 0.5) / W, wrapping in longitude and clamping in latitude (as Mitsuba 3's envmap)."""
+    x = u * w - 0.5
+    y = min(max(v * h - 0.5, 0.0), h - 1.0)
+    x0 = int(np.floor(x))
+    y0 = min(int(np.floor(y)), h - 1)
+    fx, fy = x - x0, y - y0
+    x1 = (x0 + 1) % w
+    x0 = x0 % w
+    y1 = min(y0 + 1, h - 1)
+    for a in range(3):
+        top = (1.0 - fx) * flat[y0 * w + x0, a] + fx * flat[y0 * w + x1, a]
+        bottom = (1.0 - fx) * flat[y1 * w + x0, a] + fx * flat[y1 * w + x1, a]
+        out[k, a] = (1.0 - fy) * top + fy * bottom
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def _sample(prob, alias, p_pixel, flat, w, h, rot, u1, u2, d_out, rad_out, pdf_out):
     n_pix = w * h
@@ -142,7 +169,7 @@ def _sample(prob, alias, p_pixel, flat, w, h, rot, u1, u2, d_out, rad_out, pdf_o
         dx, dy, dz = cl * np.sin(lon), np.sin(lat), cl * np.cos(lon)
         for a in range(3):
             d_out[k, a] = dx * rot[0, a] + dy * rot[1, a] + dz * rot[2, a]
-            rad_out[k, a] = flat[cell, a]
+        _bilinear(flat, w, h, u, vv, rad_out, k)
         pdf_out[k] = p_pixel[cell] * n_pix / (2.0 * np.pi * np.pi * max(cl, 1e-12))
 
 
@@ -155,9 +182,10 @@ def _lookup(p_pixel, flat, w, h, rot, d, rad_out, pdf_out):
         z = d[k, 0] * rot[2, 0] + d[k, 1] * rot[2, 1] + d[k, 2] * rot[2, 2]
         lon = np.arctan2(x, z)
         lat = np.arcsin(min(max(y, -1.0), 1.0))
-        col = min(max(int((np.pi - lon) / (2.0 * np.pi) * w), 0), w - 1)
-        row = min(max(int((0.5 * np.pi - lat) / np.pi * h), 0), h - 1)
+        u = (np.pi - lon) / (2.0 * np.pi)
+        v = (0.5 * np.pi - lat) / np.pi
+        col = min(max(int(u * w), 0), w - 1)
+        row = min(max(int(v * h), 0), h - 1)
         cell = row * w + col
-        for a in range(3):
-            rad_out[k, a] = flat[cell, a]
+        _bilinear(flat, w, h, u, v, rad_out, k)
         pdf_out[k] = p_pixel[cell] * n_pix / (2.0 * np.pi * np.pi * max(np.cos(lat), 1e-12))
