@@ -82,8 +82,10 @@ class Bsdf:
 
     def eval(self, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
         """``f(wi, wo)`` in 1/sr, no cosine, ``(N, 3)``; 0 where either is below the horizon."""
-        out = np.zeros((wi.shape[0], 3))
         up = (wi[:, 2] > 0.0) & (wo[:, 2] > 0.0)
+        if up.all():
+            return np.asarray(self.f(wi, wo), dtype=np.float64)
+        out = np.zeros((wi.shape[0], 3))
         if np.any(up):
             out[up] = self.f(wi[up], wo[up])
         return out

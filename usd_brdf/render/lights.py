@@ -11,7 +11,8 @@ Every light implements
   ``inf`` for lights at infinity; pdf 0 means no sample;
 * ``intersect(o, d) -> (t, radiance)`` for rays found by BSDF sampling (``t = inf``
   where missed; lights at infinity answer only for rays that miss all geometry);
-* ``pdf(p, wi, t)``: the density ``sample`` would have given that direction.
+* ``pdf(p, wi, t)``: the density ``sample`` would have given that direction;
+* lights at infinity also give ``miss(d) -> (radiance, pdf)`` for escaped rays.
 
 A DistantLight of angle 0 is a delta light (``delta`` True): it is only reached by
 ``sample``, with pdf 1 standing for the delta.
@@ -50,6 +51,10 @@ class DomeLight:
 
     def pdf(self, p, wi, t):
         return self.environment.pdf(wi)
+
+    def miss(self, d):
+        """Radiance and sampling density for rays that left the scene along ``d`` (one lookup)."""
+        return self.environment.eval_pdf(d)
 
     def power_estimate(self, scene_radius: float) -> float:
         return float(np.mean(self.environment.radiance @ np.array([0.2126, 0.7152, 0.0722]))) * 4 * np.pi \
@@ -96,6 +101,10 @@ class DistantLight:
         if self.delta:
             return np.zeros(len(p))
         return np.where(wi @ self.direction >= self.cos_max, uniform_cone_pdf(self.cos_max), 0.0)
+
+    def miss(self, d):
+        _, radiance = self.intersect(d, d)
+        return radiance, self.pdf(d, d, None)
 
     def power_estimate(self, scene_radius: float) -> float:
         solid = 1.0 if self.delta else 2.0 * np.pi * (1.0 - self.cos_max)

@@ -23,13 +23,14 @@ Radiance is in the scene's linear RGB (the lights' and materials' colour space).
 
 from __future__ import annotations
 
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..frames import local_frame
 from . import rng
+from .kernels import shade_hits
 from .sampling import power_heuristic
 
 RR_DEPTH = 3
@@ -45,7 +46,7 @@ class RenderSettings:
     seed: int = 0
     max_depth: int = 8              # scattering events per path (Mitsuba's max_depth is this + 1)
     threads: int = 2
-    batch_paths: int = 16384        # paths traced together (numpy overhead against cache size)
+    batch_paths: int = 32768        # paths traced together (numpy overhead against cache size)
 
 
 class Tracer:
@@ -66,14 +67,21 @@ class Tracer:
         lo, hi = scene.bounds()
         self.extent = float(max(np.max(np.abs(lo)), np.max(np.abs(hi)), np.linalg.norm(hi - lo), 1e-3))
         self.offset = OFFSET_SCALE * self.extent
-        self.ng = scene.geometric_normals()
+        self.ng = np.ascontiguousarray(scene.geometric_normals())
+        self.rotation = np.array([m.tangent_rotation for m in scene.materials] or [0.0], dtype=np.float64)
         self.lights = list(scene.lights)
         self.area_lights = [light for light in self.lights if not light.infinite]
         self.infinite_lights = [light for light in self.lights if light.infinite]
         emission = np.array([m.emission for m in scene.materials], dtype=np.float64).reshape(-1, 3)
         self.emissive = emission if np.any(emission > 0.0) else None
+        self._lock = threading.Lock()
+        self.stats = {"rays": 0, "shadow_rays": 0, "paths": 0}
         if scene.n_triangles:                        # commit the BVH before threads share it
             self._intersect(np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]))
+
+    def _count(self, key: str, n: int) -> None:
+        with self._lock:
+            self.stats[key] += int(n)
 
     # --- rays -------------------------------------------------------------------
 
@@ -81,6 +89,7 @@ class Tracer:
         if not self.scene.n_triangles:
             n = len(o)
             return np.full(n, np.inf), np.full(n, -1, np.int64), np.zeros(n), np.zeros(n)
+        self._count("rays", len(o))
         hit = self.embree.run(o.astype(np.float32), d.astype(np.float32), output=1)
         prim = hit["primID"].astype(np.int64)
         t = np.where(prim >= 0, hit["tfar"].astype(np.float64), np.inf)
@@ -90,6 +99,7 @@ class Tracer:
         if not self.scene.n_triangles or len(o) == 0:
             return np.zeros(len(o), bool)
         dists = np.minimum(dist, FAR).astype(np.float32)
+        self._count("shadow_rays", len(o))
         return self.embree.run(o.astype(np.float32), d.astype(np.float32), query="OCCLUDED", dists=dists) >= 0
 
     # --- a batch of paths ---------------------------------------------------------
@@ -103,6 +113,7 @@ class Tracer:
         py = (pixels // w) + rng.uniform(seed, path_id, 1)
         o, d, t_max = self.scene.camera.rays(px, py, w, h)
         n = len(pixels)
+        self._count("paths", n)
         L = np.zeros((n, 3))
         T = np.ones((n, 3))
         alive = np.arange(n)
@@ -132,7 +143,7 @@ class Tracer:
             T_a = T_a * throughput
             if depth + 1 >= RR_DEPTH:
                 q = np.clip(T_a.max(axis=1), 0.0, 0.95)
-                survive = rng.uniform(seed, pid, rng.bounce_dim(depth, 6)) < q
+                survive = rng.uniform(seed, pid, rng.bounce_dim(depth, 6)) < q     # dimension 6: roulette
                 ok &= survive
                 T_a = T_a / np.maximum(q, 1e-12)[:, None]
             ok &= np.all(np.isfinite(T_a), axis=1) & (T_a.max(axis=1) > 0.0)
@@ -159,36 +170,24 @@ class Tracer:
         miss = prim < 0
         if not np.any(miss):
             return
+        d_miss = d[miss]
         for light in self.infinite_lights:
-            _, Le = light.intersect(o[miss], d[miss])
+            Le, pdf_light = light.miss(d_miss)
             if depth == 0:
-                weight = np.ones(int(miss.sum()))
+                weight = np.ones(len(d_miss))
             else:
-                weight = power_heuristic(prev_pdf[miss], light.pdf(prev_p[miss], d[miss], t[miss]) / n_lights)
+                weight = power_heuristic(prev_pdf[miss], pdf_light / n_lights)
             L[alive[miss]] += T[alive[miss]] * Le * weight[:, None]
 
     def _shading(self, prim, bu, bv, d):
-        """Hit points, two-sided shading frames, geometric normals facing the path, local wo, material ids."""
+        """Hit points, two-sided shading frames, geometric normals facing the path, local wo,
+        material ids (:func:`.kernels.shade_hits`)."""
+        n = len(prim)
+        p, frame, ng, wo = np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+        mats = np.empty(n, np.int32)
         s = self.scene
-        b0 = 1.0 - bu - bv
-        corners = s.positions[prim]
-        p = b0[:, None] * corners[:, 0] + bu[:, None] * corners[:, 1] + bv[:, None] * corners[:, 2]
-        nc = s.normals[prim]
-        ns = b0[:, None] * nc[:, 0] + bu[:, None] * nc[:, 1] + bv[:, None] * nc[:, 2]
-        ns /= np.maximum(np.linalg.norm(ns, axis=1, keepdims=True), 1e-300)
-        ng = self.ng[prim]
-        wo_w = -d
-        ng = np.where((np.sum(ng * wo_w, axis=1) < 0.0)[:, None], -ng, ng)
-        ns = np.where((np.sum(ns * ng, axis=1) < 0.0)[:, None], -ns, ns)
-        mats = s.material_ids[prim]
-        frame = local_frame(ns, s.tangents[prim])
-        rotation = np.array([m.tangent_rotation for m in s.materials])[mats]
-        if np.any(rotation != 0.0):
-            c, si = np.cos(rotation)[:, None], np.sin(rotation)[:, None]
-            t_rot = c * frame[:, 0] + si * frame[:, 1]
-            b_rot = -si * frame[:, 0] + c * frame[:, 1]
-            frame = np.stack([t_rot, b_rot, frame[:, 2]], axis=1)
-        wo = np.einsum("nij,nj->ni", frame, wo_w)
+        shade_hits(s.positions, s.normals, self.ng, s.tangents, s.material_ids, self.rotation, prim, bu, bv,
+                   np.ascontiguousarray(d), p, frame, ng, wo, mats)
         return p, frame, ng, wo, mats
 
     def _scatter(self, p, frame, ng, wo, mats, pid, depth, seed):
@@ -200,50 +199,59 @@ class Tracer:
         new_pdf = np.zeros(n)
         factor = np.zeros((n, 3))
         ok = np.zeros(n, bool)
-        u = [rng.uniform(seed, pid, rng.bounce_dim(depth, k)) for k in range(6)]
-        light_ix = np.minimum((u[0] * len(self.lights)).astype(np.int64), len(self.lights) - 1) \
+        u = rng.uniforms(seed, pid, rng.bounce_dim(depth, 0), 6)
+        light_ix = np.minimum((u[:, 0] * len(self.lights)).astype(np.int64), len(self.lights) - 1) \
             if self.lights else None
-        for m in np.unique(mats):
-            sel = np.nonzero(mats == m)[0]
+        groups = np.unique(mats)
+        for m in groups:
+            sel = slice(None) if len(groups) == 1 else np.nonzero(mats == m)[0]
             bsdf = self.scene.materials[m].bsdf
             if self.lights:
                 contrib[sel] = self._nee(p[sel], frame[sel], ng[sel], wo[sel], bsdf, light_ix[sel],
-                                         u[1][sel], u[2][sel])
-            wi, pdf, valid = bsdf.sample(wo[sel], u[3][sel], u[4][sel], u[5][sel])
-            wi_w = np.einsum("nji,nj->ni", frame[sel], wi)
-            valid &= np.sum(wi_w * ng[sel], axis=1) > 0.0        # no leaks through the geometric surface
-            f = bsdf.eval(wi, wo[sel])
-            with np.errstate(divide="ignore", invalid="ignore"):
-                weight = np.where(valid[:, None], f * wi[:, 2:3] / np.maximum(pdf, 1e-300)[:, None], 0.0)
+                                         u[sel, 1], u[sel, 2])
+            wo_m, frame_m = wo[sel], frame[sel]
+            wi, pdf, valid = bsdf.sample(wo_m, u[sel, 3], u[sel, 4], u[sel, 5])
+            wi_w = np.einsum("nji,nj->ni", frame_m, wi)
+            valid &= np.einsum("ij,ij->i", wi_w, ng[sel]) > 0.0     # no leaks through the geometric surface
+            f = bsdf.eval(wi, wo_m)
+            weight = f * (wi[:, 2] / np.maximum(pdf, 1e-300))[:, None]
+            weight[~valid] = 0.0
             new_d[sel], new_pdf[sel], factor[sel], ok[sel] = wi_w, pdf, weight, valid
         return contrib, new_d, new_pdf, factor, ok
 
     def _nee(self, p, frame, ng, wo, bsdf, light_ix, u1, u2):
+        """Light-sampling contribution f cos Li w / pdf per vertex (no path throughput)."""
         out = np.zeros((len(p), 3))
         n_lights = len(self.lights)
         for k, light in enumerate(self.lights):
-            sel = np.nonzero(light_ix == k)[0]
+            sel = np.arange(len(p)) if n_lights == 1 else np.nonzero(light_ix == k)[0]
             if len(sel) == 0:
                 continue
-            wi_w, dist, Li, pdf_l = light.sample(p[sel], u1[sel], u2[sel])
-            wi = np.einsum("nij,nj->ni", frame[sel], wi_w)
-            f = bsdf.eval(wi, wo[sel])
-            cos = wi[:, 2]
-            useful = (pdf_l > 0.0) & (cos > 0.0) & (np.sum(wi_w * ng[sel], axis=1) > 0.0) & (f.max(axis=1) > 0.0) \
-                & (Li.max(axis=1) > 0.0)
-            if not np.any(useful):
+            p_k = p if n_lights == 1 else p[sel]
+            frame_k = frame if n_lights == 1 else frame[sel]
+            ng_k = ng if n_lights == 1 else ng[sel]
+            wo_k = wo if n_lights == 1 else wo[sel]
+            uu1, uu2 = (u1, u2) if n_lights == 1 else (u1[sel], u2[sel])
+            wi_w, dist, Li, pdf_l = light.sample(p_k, uu1, uu2)
+            wi = np.einsum("nij,nj->ni", frame_k, wi_w)
+            # Cheap tests first: the BSDF is evaluated only toward directions that can carry light.
+            idx = np.nonzero((pdf_l > 0.0) & (wi[:, 2] > 0.0) & (np.einsum("ij,ij->i", wi_w, ng_k) > 0.0)
+                             & np.any(Li > 0.0, axis=1))[0]
+            if len(idx) == 0:
                 continue
-            idx = np.nonzero(useful)[0]
-            origin = p[sel][idx] + ng[sel][idx] * self.offset
+            f = bsdf.eval(wi[idx], wo_k[idx])
+            keep = np.any(f > 0.0, axis=1)
+            idx, f = idx[keep], f[keep]
+            origin = p_k[idx] + ng_k[idx] * self.offset
             shadow_dist = np.where(np.isfinite(dist[idx]), dist[idx] * (1.0 - 1e-4) - self.offset, FAR)
-            blocked = self._occluded(origin, wi_w[idx], shadow_dist)
-            idx = idx[~blocked]
+            free = ~self._occluded(origin, wi_w[idx], shadow_dist)
+            idx, f = idx[free], f[free]
             pdf_sel = pdf_l[idx] / n_lights
             if light.delta:
                 weight = np.ones(len(idx))
             else:
-                weight = power_heuristic(pdf_sel, bsdf.pdf(wi[idx], wo[sel][idx]))
-            out[sel[idx]] = f[idx] * cos[idx, None] * Li[idx] * (weight / pdf_sel)[:, None]
+                weight = power_heuristic(pdf_sel, bsdf.pdf(wi[idx], wo_k[idx]))
+            out[sel[idx]] = f * Li[idx] * (wi[idx, 2] * weight / pdf_sel)[:, None]
         return out
 
     # --- images ---------------------------------------------------------------------
