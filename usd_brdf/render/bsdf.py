@@ -14,7 +14,7 @@ produced a direction below the horizon.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Protocol
 
 import numpy as np
@@ -71,9 +71,10 @@ class GgxLobe:
 class Bsdf:
     """``f`` (1/sr, no cosine, local frame) with a mixture of sampling lobes."""
 
-    f: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    f: Callable[..., np.ndarray]
     lobes: tuple[tuple[float, Lobe], ...]
     name: str = "bsdf"
+    params: np.ndarray | None = None    # per-hit parameters (a texture's colour), aligned with wo; f(wi, wo, params)
 
     def __post_init__(self):
         total = sum(w for w, _ in self.lobes)
@@ -84,11 +85,21 @@ class Bsdf:
         """``f(wi, wo)`` in 1/sr, no cosine, ``(N, 3)``; 0 where either is below the horizon."""
         up = (wi[:, 2] > 0.0) & (wo[:, 2] > 0.0)
         if up.all():
-            return np.asarray(self.f(wi, wo), dtype=np.float64)
+            return np.asarray(self._f(wi, wo, self.params), dtype=np.float64)
         out = np.zeros((wi.shape[0], 3))
         if np.any(up):
-            out[up] = self.f(wi[up], wo[up])
+            out[up] = self._f(wi[up], wo[up], None if self.params is None else self.params[up])
         return out
+
+    def _f(self, wi, wo, params):
+        return self.f(wi, wo) if params is None else self.f(wi, wo, params)
+
+    def subset(self, rows) -> "Bsdf":
+        """This BSDF for the hits ``rows`` of the ones it was bound to (itself when not per-hit)."""
+        return self if self.params is None else replace(self, params=self.params[rows])
+
+    def bind(self, params: np.ndarray) -> "Bsdf":
+        return replace(self, params=params)
 
     def pdf(self, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
         """Density per steradian of :meth:`sample` producing ``wi`` given ``wo``."""
@@ -138,3 +149,19 @@ def preview_bsdf(surface: PreviewSurface) -> Bsdf:
     w_spec = min(max(w_spec, 0.0), 1.0 - MIN_COSINE_WEIGHT)
     return Bsdf(surface._eval_upper, ((w_spec, GgxLobe(alpha, alpha)), (1.0 - w_spec, CosineLobe())),
                 "UsdPreviewSurface")
+
+
+def textured_preview_bsdf(surface: PreviewSurface, mean_diffuse: np.ndarray) -> Bsdf:
+    """UsdPreviewSurface whose diffuseColor comes per hit (``params``, (N, 3)) from a texture;
+    the lobe weights use the texture's mean colour."""
+    from ..models.preview import _preview_f
+
+    sampling = preview_bsdf(PreviewSurface(mean_diffuse, surface.specular_color, surface.roughness))
+    zero = np.zeros(3)
+
+    def f(wi, wo, diffuse):
+        spec = _preview_f(wi, wo, zero, surface.specular_color, surface.roughness)     # F D G / (4 cos cos)
+        white = _preview_f(wi, wo, np.ones(3), surface.specular_color, surface.roughness) - spec   # (1 - F) / pi
+        return diffuse * white + spec
+
+    return Bsdf(f, sampling.lobes, "UsdPreviewSurface (textured)")

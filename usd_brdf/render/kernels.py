@@ -2,7 +2,7 @@
 
 :func:`shade_hits` does what :func:`usd_brdf.frames.local_frame` and a handful of
 numpy gathers would: barycentric interpolation of the hit point and shading normal,
-the two-sided flips (geometric normal toward the arriving path, shading normal to
+the texture coordinates, the two-sided flips (geometric normal toward the arriving path, shading normal to
 the geometric side), the tangent frame (Gram-Schmidt, Duff et al.'s perpendicular
 when the tangent is degenerate; rows tangent, bitangent, normal), the material's
 tangent rotation about the normal, and ``wo`` in that frame.
@@ -15,8 +15,8 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def shade_hits(positions, normals, ng_tri, tangents, material_ids, rotation, prim, bu, bv, d,
-               p_out, frame_out, ng_out, wo_out, mat_out):
+def shade_hits(positions, normals, uvs, ng_tri, tangents, material_ids, rotation, prim, bu, bv, d,
+               p_out, frame_out, ng_out, wo_out, mat_out, uv_out):
     for k in range(len(prim)):
         tri = prim[k]
         u, v = bu[k], bv[k]
@@ -24,6 +24,8 @@ def shade_hits(positions, normals, ng_tri, tangents, material_ids, rotation, pri
         nsx = nsy = nsz = 0.0
         for a in range(3):
             p_out[k, a] = w * positions[tri, 0, a] + u * positions[tri, 1, a] + v * positions[tri, 2, a]
+        for a in range(2):
+            uv_out[k, a] = w * uvs[tri, 0, a] + u * uvs[tri, 1, a] + v * uvs[tri, 2, a]
         nsx = w * normals[tri, 0, 0] + u * normals[tri, 1, 0] + v * normals[tri, 2, 0]
         nsy = w * normals[tri, 0, 1] + u * normals[tri, 1, 1] + v * normals[tri, 2, 1]
         nsz = w * normals[tri, 0, 2] + u * normals[tri, 1, 2] + v * normals[tri, 2, 2]

@@ -83,14 +83,14 @@ def aov_pass(tracer: Tracer, settings: RenderSettings, names: list[str], samples
     albedo = np.zeros((len(o), 3))
     normal = np.zeros((len(o), 3))
     if np.any(hit):
-        p, frame, ng, wo, mats = tracer._shading(prim[hit], bu[hit], bv[hit], d[hit])
+        p, frame, ng, wo, mats, uv = tracer._shading(prim[hit], bu[hit], bv[hit], d[hit])
         normal[hit] = frame[:, 2]
         if "albedo" in names:
             u = [rng.uniform(settings.seed ^ 0xA0F, ids[hit], 2 + k) for k in range(3)]
             values = np.zeros((int(hit.sum()), 3))
             for m in np.unique(mats):
                 sel = mats == m
-                bsdf = tracer.scene.materials[m].bsdf
+                bsdf = tracer.scene.materials[m].bsdf_at(uv[sel])
                 wi, pdf, ok = bsdf.sample(wo[sel], u[0][sel], u[1][sel], u[2][sel])
                 f = bsdf.eval(wi, wo[sel])
                 values[sel] = np.where(ok[:, None], f * wi[:, 2:3] / np.maximum(pdf, 1e-300)[:, None], 0.0)

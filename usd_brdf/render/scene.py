@@ -24,14 +24,14 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from ..color.names import LINEAR_REC709
 from ..errors import UsdBrdfError
-from .bsdf import Bsdf, model_bsdf, preview_bsdf
+from .bsdf import Bsdf, model_bsdf, preview_bsdf, textured_preview_bsdf
 from .camera import Camera
 from .environment import Environment
 from .lights import DistantLight, DomeLight, RectLight, SphereLight
@@ -56,6 +56,11 @@ class Material:
     name: str = "material"
     kind: str = "preview"               # measured | preview | model | default
     emission: tuple[float, float, float] = (0.0, 0.0, 0.0)   # emitted radiance, W/(m^2 sr) (emissiveColor)
+    texture: object = None              # a :class:`.texture.Texture` giving diffuseColor per hit, or None
+
+    def bsdf_at(self, st: np.ndarray) -> Bsdf:
+        """The BSDF for hits at texture coordinates ``st`` (N, 2)."""
+        return self.bsdf if self.texture is None else self.bsdf.bind(self.texture.lookup(st))
 
 
 @dataclass
@@ -110,7 +115,9 @@ def load_scene(path: str | os.PathLike, camera: str | None = None, overrides: di
     try:
         stage = Usd.Stage.Open(str(path), Usd.Stage.LoadAll)
     except Tf.ErrorException as exc:
-        raise SceneError(f"{path}: cannot be opened as USD: {str(exc).strip().splitlines()[-1].strip()}") from None
+        from ..usd import tf_error_message
+
+        raise SceneError(f"{path}: cannot be opened as USD: {tf_error_message(exc)}") from None
     errors = stage.GetCompositionErrors()
     if errors:
         raise SceneError(f"{path}: composition error: {errors[0]}")
@@ -183,7 +190,10 @@ def _mesh(prim, xforms, time, loader):
     positions = world[indices[tri_corners]]
     normal_matrix = np.linalg.inv(m[:3, :3]).T
     normals = _normals(mesh, prim, time, indices, counts, tri_corners, tri_faces, positions, normal_matrix)
-    uvs = _primvar_corners(prim, "st", time, indices, counts, tri_corners, tri_faces, 2)
+    material_id = loader.material_for(prim)
+    texture = loader.materials[material_id].texture
+    uvs = _primvar_corners(prim, texture.varname if texture is not None else "st", time, indices, counts,
+                           tri_corners, tri_faces, 2)
     has_uv = uvs is not None
     uvs = uvs if has_uv else np.zeros((len(tri_corners), 3, 2))
     tangents = _primvar_corners(prim, "tangents", time, indices, counts, tri_corners, tri_faces, 3)
@@ -193,7 +203,6 @@ def _mesh(prim, xforms, time, loader):
         tangents = _uv_tangents(positions, uvs)
     else:
         tangents = np.zeros((len(tri_corners), 3))
-    material_id = loader.material_for(prim)
     return positions, normals, uvs, tangents, np.full(len(tri_corners), material_id, np.int32)
 
 
@@ -304,9 +313,15 @@ class _MaterialLoader:
             return self._measured(inputs, key)
         preview = _preview_surface(material)
         if preview is not None:
-            surface, emission = preview
+            surface, emission, texture = preview
             emission = tuple(float(c) for c in self.colors.rgb(np.asarray(emission), LINEAR_REC709))
-            return Material(preview_bsdf(self.colors.preview(surface)), 0.0, key, "preview", emission)
+            surface = self.colors.preview(surface)
+            if texture is None:
+                return Material(preview_bsdf(surface), 0.0, key, "preview", emission)
+            m = self.colors.matrix(LINEAR_REC709)
+            if m is not None:
+                texture = replace(texture, texels=np.maximum(texture.texels @ m.T.astype(np.float32), 0.0))
+            return Material(textured_preview_bsdf(surface, texture.mean()), 0.0, key, "preview", emission, texture)
         return Material(preview_bsdf(self.colors.preview(_grey())), 0.0, f"{key} (no supported surface: grey)",
                         "default")
 
@@ -413,7 +428,51 @@ def _preview_surface(material):
         specular = (1.0 - metallic) * r0 + metallic * diffuse
         diffuse = diffuse * (1.0 - metallic)
     emission = tuple(float(c) for c in value("emissiveColor", (0.0, 0.0, 0.0)))
-    return PreviewSurface(diffuse_color=diffuse, specular_color=specular, roughness=roughness), emission
+    texture = _uv_texture(shader.GetInput("diffuseColor"))
+    if texture is not None and not int(value("useSpecularWorkflow", 0)):
+        texture = replace(texture, scale=tuple(np.asarray(texture.scale) * (1.0 - float(value("metallic", 0.0)))),
+                          bias=tuple(np.asarray(texture.bias) * (1.0 - float(value("metallic", 0.0)))))
+    return PreviewSurface(diffuse_color=diffuse, specular_color=specular, roughness=roughness), emission, texture
+
+
+def _uv_texture(shader_input):
+    """The UsdUVTexture driving ``shader_input`` (its rgb output), read and ready, or None."""
+    from pxr import UsdShade
+
+    from .texture import WRAPS, Texture, read_texture
+
+    if not shader_input or not shader_input.HasConnectedSource():
+        return None
+    source = shader_input.GetConnectedSources()[0][0].source
+    tex = UsdShade.Shader(source.GetPrim())
+    if tex.GetIdAttr().Get() != "UsdUVTexture":
+        return None
+
+    def get(name, fallback):
+        i = tex.GetInput(name)
+        for attr in (i.GetValueProducingAttributes() if i else []):
+            v = attr.Get()
+            if v is not None:
+                return v
+        return fallback
+
+    asset = get("file", None)
+    if asset is None or not asset.path:
+        return None
+    if not asset.resolvedPath:
+        raise SceneError(f"{tex.GetPath()}: inputs:file @{asset.path}@ does not resolve")
+    varname = "st"
+    st = tex.GetInput("st")
+    if st and st.HasConnectedSource():
+        reader = UsdShade.Shader(st.GetConnectedSources()[0][0].source.GetPrim())
+        name = reader.GetInput("varname").Get() if reader.GetInput("varname") else None
+        varname = str(name) if name else "st"
+    texels = read_texture(asset.resolvedPath, str(get("sourceColorSpace", "auto")))
+    wrap = [str(get(k, "useMetadata")) for k in ("wrapS", "wrapT")]
+    wrap = [w if w in WRAPS else "repeat" for w in wrap]
+    scale, bias = get("scale", (1.0, 1.0, 1.0, 1.0)), get("bias", (0.0, 0.0, 0.0, 0.0))
+    return Texture(texels, wrap[0], wrap[1], tuple(float(c) for c in scale)[:3], tuple(float(c) for c in bias)[:3],
+                   varname, str(tex.GetPath()))
 
 
 # --- lights and camera ----------------------------------------------------------------

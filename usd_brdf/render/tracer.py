@@ -137,8 +137,8 @@ class Tracer:
             if len(alive) == 0:
                 break
             T_a, pid = T[alive], path_id[alive]
-            p, frame, ng, wo, mats = self._shading(prim, bu, bv, d)
-            contrib, new_d, new_pdf, throughput, ok = self._scatter(p, frame, ng, wo, mats, pid, depth, seed)
+            p, frame, ng, wo, mats, uv = self._shading(prim, bu, bv, d)
+            contrib, new_d, new_pdf, throughput, ok = self._scatter(p, frame, ng, wo, mats, uv, pid, depth, seed)
             L[alive] += T_a * contrib
             T_a = T_a * throughput
             if depth + 1 >= RR_DEPTH:
@@ -181,16 +181,16 @@ class Tracer:
 
     def _shading(self, prim, bu, bv, d):
         """Hit points, two-sided shading frames, geometric normals facing the path, local wo,
-        material ids (:func:`.kernels.shade_hits`)."""
+        material ids and texture coordinates (:func:`.kernels.shade_hits`)."""
         n = len(prim)
         p, frame, ng, wo = np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
-        mats = np.empty(n, np.int32)
+        mats, uv = np.empty(n, np.int32), np.empty((n, 2))
         s = self.scene
-        shade_hits(s.positions, s.normals, self.ng, s.tangents, s.material_ids, self.rotation, prim, bu, bv,
-                   np.ascontiguousarray(d), p, frame, ng, wo, mats)
-        return p, frame, ng, wo, mats
+        shade_hits(s.positions, s.normals, s.uvs, self.ng, s.tangents, s.material_ids, self.rotation, prim, bu, bv,
+                   np.ascontiguousarray(d), p, frame, ng, wo, mats, uv)
+        return p, frame, ng, wo, mats, uv
 
-    def _scatter(self, p, frame, ng, wo, mats, pid, depth, seed):
+    def _scatter(self, p, frame, ng, wo, mats, uv, pid, depth, seed):
         """NEE contribution ``(N, 3)`` (without the path throughput), and the continuation:
         new world direction, its BSDF density, the throughput factor and validity."""
         n = len(p)
@@ -205,7 +205,7 @@ class Tracer:
         groups = np.unique(mats)
         for m in groups:
             sel = slice(None) if len(groups) == 1 else np.nonzero(mats == m)[0]
-            bsdf = self.scene.materials[m].bsdf
+            bsdf = self.scene.materials[m].bsdf_at(uv[sel])
             if self.lights:
                 contrib[sel] = self._nee(p[sel], frame[sel], ng[sel], wo[sel], bsdf, light_ix[sel],
                                          u[sel, 1], u[sel, 2])
@@ -231,6 +231,7 @@ class Tracer:
             frame_k = frame if n_lights == 1 else frame[sel]
             ng_k = ng if n_lights == 1 else ng[sel]
             wo_k = wo if n_lights == 1 else wo[sel]
+            bsdf_k = bsdf if n_lights == 1 else bsdf.subset(sel)
             uu1, uu2 = (u1, u2) if n_lights == 1 else (u1[sel], u2[sel])
             wi_w, dist, Li, pdf_l = light.sample(p_k, uu1, uu2)
             wi = np.einsum("nij,nj->ni", frame_k, wi_w)
@@ -239,7 +240,7 @@ class Tracer:
                              & np.any(Li > 0.0, axis=1))[0]
             if len(idx) == 0:
                 continue
-            f = bsdf.eval(wi[idx], wo_k[idx])
+            f = bsdf_k.subset(idx).eval(wi[idx], wo_k[idx])
             keep = np.any(f > 0.0, axis=1)
             idx, f = idx[keep], f[keep]
             origin = p_k[idx] + ng_k[idx] * self.offset

@@ -20,6 +20,16 @@ class UsdError(UsdBrdfError):
     """A USD asset, layer or schema registration is not as it must be."""
 
 
+def tf_error_message(exc: Exception) -> str:
+    """The first error of a ``Tf.ErrorException`` without its C++ location: for a parse
+    error, ``file.usda:LINE:COL: what``."""
+    import re
+
+    found = re.findall(r"Error in '[^']*' at line \d+ in file [^:]+ : '(.*?)'\s*(?=\n\tError in|$)", str(exc), re.S)
+    text = found[0] if found else str(exc).strip().splitlines()[-1]
+    return " ".join(text.split())
+
+
 def plugin_dir() -> Path:
     """The folder holding the schema's plugInfo.json (repository layout or installed package)."""
     here = Path(__file__).resolve().parent
