@@ -106,8 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     if count != n:
         raise SystemExit(f"resolved {count} tables, expected {n}")
     result = {"materials": n, "publish_s": round(t_publish, 2), "publish_per_material_s": round(t_publish / n, 3),
-              "bind_s": round(t_bind, 2), "open_and_resolve_s": round(t_resolve, 2),
-              "resolve_per_material_ms": round(1000 * t_resolve / n, 2)}
+              "bind_s": round(t_bind, 3), "open_and_resolve_s": round(t_resolve, 3),
+              "resolve_per_material_ms": round(1000 * t_resolve / n, 3)}
     print(json.dumps(result))
     if args.markdown:
         print("\n| phase | total (s) | per material |\n|---|---|---|")

@@ -51,3 +51,27 @@ def test_resample_benchmark_reports_both_methods():
     assert row["nurbs"]["held_out"]["median"] <= 0.02
     speed = result["speed"]
     assert speed["scattered_over_nurbs"] == pytest.approx(speed["scattered_seconds"] / speed["nurbs_seconds"], rel=0.02)
+
+
+def test_publish_benchmark_resolves_every_table():
+    out = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "bench_publish.py"), "--materials", "6"],
+        capture_output=True, text=True, check=True, cwd=REPO, timeout=300,
+    )
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert result["materials"] == 6
+    assert result["publish_s"] > 0 and result["bind_s"] > 0 and result["resolve_per_material_ms"] > 0
+
+
+def test_render_benchmark_reports_its_ratios():
+    out = subprocess.run(
+        [sys.executable, str(REPO / "benchmarks" / "bench_render.py"), "--res", "32", "--spp", "4"],
+        capture_output=True, text=True, check=True, cwd=REPO, timeout=600,
+    )
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert result["usd_brdf_samples_per_s"] > 0 and result["raw_embree_rays_per_s"] > 0
+    assert 0 < result["vertex_share_of_raw_embree"] < 1 and result["rays_per_path"] > 1
+    assert abs(sum(result["profile_share"].values())) <= 1.0
+    for variant in ("scalar_rgb", "llvm_ad_rgb"):
+        if f"ratio_to_{variant}" in result:
+            assert result[f"mean_rel_diff_{variant}"] < 0.1      # same scene: the images agree
