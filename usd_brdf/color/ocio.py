@@ -35,7 +35,7 @@ def get_config(uri: str | None = None):
     try:
         config = OCIO.Config.CreateFromFile(uri)
         config.validate()
-    except OCIO.Exception as exc:
+    except (OCIO.Exception, OCIO.ExceptionMissingFile) as exc:
         raise ColorError(f"{uri}: not a usable OCIO config: {exc}") from None
     return config
 
@@ -106,3 +106,38 @@ def display_view(image: np.ndarray, src: str, display: str | None = None, view: 
     flat = data.reshape(-1, 3)
     cpu.applyRGB(flat)
     return np.clip(flat.reshape(data.shape), 0.0, 1.0)
+
+
+LUMA_REC709 = np.array([0.2126, 0.7152, 0.0722])      # CIE Y of linear Rec.709 (D65) RGB
+XYZ_DISPLAY = "CIE XYZ-D65 - Display-referred"
+
+
+def luminance(image: np.ndarray, space: str, uri: str | None = None) -> np.ndarray:
+    """CIE Y (relative) of a linear image in colour space ``space``, ``image.shape[:-1]``."""
+    from .names import LINEAR_REC709
+
+    rgb = np.asarray(image, dtype=np.float64)
+    if space != LINEAR_REC709:
+        rgb = rgb @ matrix(space, LINEAR_REC709, uri).T
+    return rgb @ LUMA_REC709
+
+
+def display_to_xyz(image: np.ndarray, display: str, uri: str | None = None) -> np.ndarray:
+    """Display-encoded values (as :func:`display_view` gives for ``display``) to CIE XYZ
+    relative to the display's white (Y = 1), through the config's display reference."""
+    config = get_config(uri)
+    if config.getColorSpace(display) is None or config.getColorSpace(XYZ_DISPLAY) is None:
+        raise ColorError(f"{config_uri(uri)}: cannot take display {display!r} to {XYZ_DISPLAY!r}")
+    return convert(image, display, XYZ_DISPLAY, uri)
+
+
+def convert_table(table, dst: str, uri: str | None = None):
+    """A BRDF table with its RGB values converted into colour space ``dst`` (negative
+    results, outside the destination gamut, are clipped to 0 as tables must be)."""
+    if table.channels != ("R", "G", "B"):
+        raise ColorError(f"table: only RGB tables convert between colour spaces, found {list(table.channels)}")
+    if table.color_space == dst:
+        return table
+    m = matrix(table.color_space, dst, uri)
+    values = np.maximum(np.asarray(table.values, dtype=np.float64) @ m.T, 0.0).astype(np.float32)
+    return table.replace(values=values, color_space=dst)
