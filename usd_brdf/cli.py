@@ -524,6 +524,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_plot(sub)
     _add_device(sub)
     _add_render(sub)
+    _add_compare(sub)
     return parser
 
 
@@ -595,6 +596,46 @@ def _add_render(sub) -> None:
     where.add_argument("--workers", type=int, help="render on a local Dask cluster of N worker processes")
     where.add_argument("--scheduler", help="render on an existing Dask scheduler (tcp://host:port)")
     r.set_defaults(func=cmd_render)
+
+
+# --- compare ----------------------------------------------------------------------
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .compare.compare import EXIT_FOR, compare
+
+    report = compare(args.cg, args.photo, args.out, cg_colorspace=args.cg_colorspace,
+                     photo_colorspace=args.photo_colorspace, mask=args.mask, rois=args.roi or [],
+                     exposure_match=args.exposure_match, display=args.display, view=args.view,
+                     thresholds=args.thresholds, ocio=args.ocio)
+    for name, region in report["regions"].items():
+        m = region["metrics"]
+        print(f"{name}: {region['verdict']}: FLIP mean {m['flip_mean']:.4f} p95 {m['flip_p95']:.4f}, "
+              f"dE00 mean {m['de2000_mean']:.3f} p95 {m['de2000_p95']:.3f}, luminance {m['luminance']:+.2%}"
+              + (f" ({'; '.join(region['reasons'])})" if region["reasons"] else ""))
+    print(f"{report['verdict'].upper()}: wrote {Path(args.out) / 'report.html'}")
+    return EXIT_FOR[report["verdict"]]
+
+
+def _add_compare(sub) -> None:
+    c = sub.add_parser("compare", help="compare a CG render with a photograph: metrics, verdict, report "
+                                       "(exit 0 pass, 1 warn, 2 fail, 3 bad input)")
+    c.add_argument("--cg", required=True, help="the render (linear EXR)")
+    c.add_argument("--photo", required=True, help="the photograph (8/16-bit sRGB JPEG/PNG/TIFF, or linear EXR)")
+    c.add_argument("--cg-colorspace", help="OCIO colour space of the render (default: its metadata, else "
+                                           "linear Rec.709)")
+    c.add_argument("--photo-colorspace", help="OCIO colour space of the photo (default: sRGB-encoded for "
+                                              "8/16-bit files, else its metadata)")
+    c.add_argument("--mask", help="PNG: pixels > 0.5 take part in every region")
+    c.add_argument("--roi", action="append", metavar="NAME=x,y,w,h", help="a named region in pixels (repeatable)")
+    c.add_argument("--exposure-match", default="none", metavar="REGION|none",
+                   help="scale the render so its mean luminance in REGION (frame or a --roi) matches the photo's")
+    c.add_argument("--display", help="OCIO display (default: the config's)")
+    c.add_argument("--view", help="OCIO view (default: the display's)")
+    c.add_argument("--thresholds", help="TOML thresholds (default: the built-in ones, docs/approvals.md)")
+    c.add_argument("--ocio", help="OCIO config URI or path (default: $OCIO, else the pinned built-in)")
+    c.add_argument("--out", required=True, help="the report folder (report.json, report.html, PNGs)")
+    c.set_defaults(func=cmd_compare)
 
 
 def _one_line_warnings(message, category, filename, lineno, file=None, line=None):

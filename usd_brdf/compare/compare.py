@@ -1,0 +1,134 @@
+"""One CG-versus-photo comparison, from two files to a report folder and a verdict.
+
+Both images are read into the working space (:mod:`.images`); a size mismatch is an
+error naming both sizes. Optionally the render's exposure is matched to the photo's
+in one region (a photograph's absolute exposure is rarely known). Both go through
+the same OCIO display/view; FLIP and CIEDE2000 are computed on what the display
+shows, the luminance error on the scene-linear values (:mod:`.metrics`). Each region
+is judged against the thresholds (:mod:`.thresholds`). The report folder
+(``report.json``, ``report.html``, PNGs) is built beside its final place and renamed
+into it, so a reader sees the old report or the new one.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from . import CompareError
+from .images import load_image
+from .metrics import delta_e_2000_map, flip_map, relative_luminance_error, stats
+from .regions import build_regions, load_mask
+from .report import magma, write_html, write_json, write_png
+from .thresholds import ORDER, judge, limits_for, load_thresholds
+
+EXIT_FOR = {"pass": 0, "warn": 1, "fail": 2}
+
+
+def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.PathLike, *,
+            cg_colorspace: str | None = None, photo_colorspace: str | None = None, mask: str | None = None,
+            rois: list[str] | None = None, exposure_match: str = "none", display: str | None = None,
+            view: str | None = None, thresholds: str | None = None, ocio: str | None = None,
+            workers: int = 2, title: str | None = None) -> dict:
+    """Compare, write the report folder ``out_dir``, return the report (its verdict under ``"verdict"``)."""
+    from .. import __version__
+    from ..color.ocio import config_uri, display_to_xyz, display_view, get_config, luminance
+
+    limits = load_thresholds(thresholds)
+    cg_img = load_image(cg, "CG render", cg_colorspace, ocio)
+    photo_img = load_image(photo, "photograph", photo_colorspace, ocio, working=cg_img.working_space)
+    if cg_img.size != photo_img.size:
+        raise CompareError(f"sizes differ: {cg} is {cg_img.size[0]}x{cg_img.size[1]}, {photo} is "
+                           f"{photo_img.size[0]}x{photo_img.size[1]}")
+    width, height = cg_img.size
+    regions = build_regions(width, height, rois or [], load_mask(mask, width, height) if mask else None)
+    working = cg_img.working_space
+    cg_lin, photo_lin = cg_img.pixels, photo_img.pixels
+    y_cg, y_photo = luminance(cg_lin, working, ocio), luminance(photo_lin, working, ocio)
+
+    exposure = {"region": exposure_match, "scale": 1.0, "stops": 0.0}
+    if exposure_match != "none":
+        region = next((r for r in regions if r.name == exposure_match), None)
+        if region is None:
+            raise CompareError(f"--exposure-match: no region {exposure_match!r} (regions: "
+                               f"{', '.join(r.name for r in regions)}, or none)")
+        scale = float(y_photo[region.mask].mean() / max(y_cg[region.mask].mean(), 1e-30))
+        cg_lin, y_cg = cg_lin * np.float32(scale), y_cg * scale
+        exposure.update(scale=scale, stops=float(np.log2(scale)))
+
+    config = get_config(ocio)
+    display = display or config.getDefaultDisplay()
+    view = view or config.getDefaultView(display)
+    try:
+        cg_disp = display_view(cg_lin, working, display, view, ocio)
+        photo_disp = display_view(photo_lin, working, display, view, ocio)
+        de_map = delta_e_2000_map(display_to_xyz(photo_disp, display, ocio), display_to_xyz(cg_disp, display, ocio))
+    except Exception as exc:               # an OCIO display or view this config lacks
+        from ..color.ocio import ColorError
+
+        if isinstance(exc, ColorError):
+            raise CompareError(str(exc)) from None
+        raise
+    f_map = flip_map(photo_disp, cg_disp, workers)
+
+    region_reports, verdict = {}, "pass"
+    for region in regions:
+        flip_s, de_s = stats(f_map, region.mask), stats(de_map, region.mask)
+        lum = relative_luminance_error(y_cg, y_photo, region.mask)
+        metrics = {"flip_mean": flip_s["mean"], "flip_p95": flip_s["p95"], "de2000_mean": de_s["mean"],
+                   "de2000_p95": de_s["p95"], "luminance": abs(lum)}
+        region_verdict, reasons = judge(metrics, limits_for(limits, region.name))
+        region_reports[region.name] = {
+            "pixels": region.pixels, "rect": region.rect, "verdict": region_verdict, "reasons": reasons,
+            "metrics": {**metrics, "luminance": lum}, "flip": flip_s, "de2000": de_s}
+        if ORDER[region_verdict] > ORDER[verdict]:
+            verdict = region_verdict
+
+    report = {
+        "title": title or f"{Path(cg).name} vs {Path(photo).name}",
+        "verdict": verdict,
+        "inputs": {side: {"path": str(img.path), "sha256": img.sha256, "colorspace": img.source_space,
+                          "width": width, "height": height, "format": img.bit_depth}
+                   for side, img in (("cg", cg_img), ("photo", photo_img))},
+        "working_space": working, "ocio_config": config_uri(ocio), "display": display, "view": view,
+        "exposure_match": exposure, "mask": str(mask) if mask else None,
+        "regions": region_reports, "thresholds": limits,
+        "metric_notes": {"flip": "flip-evaluator LDR, 67 ppd, on display-referred images; reference = photo",
+                         "de2000": "colour-science CIEDE2000 on display-referred CIE L*a*b* (D65)",
+                         "luminance": "(mean Y_cg - mean Y_photo) / mean Y_photo, scene-linear"},
+        "usd_brdf_version": __version__,
+        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+    }
+    _write_folder(Path(out_dir), report, cg_disp, photo_disp, f_map)
+    return report
+
+
+def _write_folder(out: Path, report: dict, cg_disp, photo_disp, f_map) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        images = {"cg": staging / "cg.png", "photo": staging / "photo.png", "flip": staging / "flip.png",
+                  "side_by_side": staging / "side_by_side.png"}
+        write_png(images["cg"], cg_disp)
+        write_png(images["photo"], photo_disp)
+        write_png(images["flip"], magma(f_map))
+        gap = np.full((cg_disp.shape[0], 8, 3), 0.1, np.float32)
+        write_png(images["side_by_side"], np.concatenate([cg_disp, gap, photo_disp], axis=1))
+        report["images"] = {k: v.name for k, v in images.items()}
+        write_json(staging / "report.json", report)
+        write_html(staging / "report.html", report, images)
+        if out.exists():
+            trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
+            os.replace(out, trash / out.name)
+            os.replace(staging, out)
+            shutil.rmtree(trash, ignore_errors=True)
+        else:
+            os.replace(staging, out)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise

@@ -1,0 +1,102 @@
+"""Reading the two sides of a comparison into the working colour space.
+
+A render is a linear EXR (its colour space from ``usdBrdf:colorSpace``, else
+``oiio:ColorSpace`` when the config knows it, else linear Rec.709); a photograph is
+an 8- or 16-bit sRGB-encoded JPEG/PNG/TIFF (``sRGB Encoded Rec.709 (sRGB)``) or a
+linear EXR. ``--cg-colorspace``/``--photo-colorspace`` override. Every read is
+checked: OpenImageIO never raises, so ``has_error`` and ``None`` reads are errors
+here, and a truncated or corrupt file never reaches the metrics.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..color.names import LINEAR_REC709
+from . import CompareError
+
+SRGB_ENCODED = "sRGB Encoded Rec.709 (sRGB)"
+MAX_PIXELS = 16384 * 16384
+
+
+@dataclass(frozen=True)
+class LoadedImage:
+    path: Path
+    pixels: np.ndarray          # (H, W, 3) float32 in the working space, scene-linear
+    source_space: str           # the colour space the file was read as
+    working_space: str
+    sha256: str
+    bit_depth: str
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return self.pixels.shape[1], self.pixels.shape[0]
+
+
+def file_digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def read_pixels(path: str | os.PathLike, what: str) -> tuple[np.ndarray, object]:
+    """RGB float32 pixels (H, W, 3) as stored, and the OIIO spec; every failure is a CompareError."""
+    import OpenImageIO as oiio
+
+    path = Path(path)
+    if not path.is_file():
+        raise CompareError(f"{path}: {what} not found")
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise CompareError(f"{path}: {what} cannot be opened as an image: {oiio.geterror() or 'unknown format'}")
+    try:
+        spec = inp.spec()
+        if spec.width * spec.height > MAX_PIXELS or spec.width < 1 or spec.height < 1:
+            raise CompareError(f"{path}: {what} is {spec.width}x{spec.height}; expected 1..{MAX_PIXELS} pixels")
+        pixels = inp.read_image(0, 0, 0, min(spec.nchannels, 3), oiio.FLOAT)
+        if pixels is None or inp.has_error:
+            raise CompareError(f"{path}: {what} is corrupt or truncated: {inp.geterror() or 'pixels unreadable'}")
+    finally:
+        inp.close()
+    pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, -1)
+    if pixels.shape[2] < 3:
+        pixels = np.repeat(pixels[:, :, :1], 3, axis=2)
+    if not np.all(np.isfinite(pixels)):
+        raise CompareError(f"{path}: {what} has non-finite pixels")
+    return pixels, spec
+
+
+def default_space(spec, config) -> str:
+    import OpenImageIO as oiio
+
+    if spec.format in (oiio.UINT8, oiio.UINT16, oiio.INT8, oiio.INT16):
+        return SRGB_ENCODED
+    for key in ("usdBrdf:colorSpace", "oiio:ColorSpace"):
+        name = spec.get_string_attribute(key)
+        if name and config.getColorSpace(name) is not None:
+            return config.getColorSpace(name).getName()
+        if name == "lin_ap1_scene":                       # OIIO's interop name for ACEScg
+            return "ACEScg"
+    return LINEAR_REC709
+
+
+def load_image(path: str | os.PathLike, what: str, colorspace: str | None = None, ocio: str | None = None,
+               working: str | None = None) -> LoadedImage:
+    from ..color.ocio import ColorError, convert, get_config, working_space
+
+    pixels, spec = read_pixels(path, what)
+    config = get_config(ocio)
+    space = colorspace or default_space(spec, config)
+    working = working or working_space(ocio)
+    try:
+        linear = convert(pixels, space, working, ocio)
+    except ColorError as exc:
+        raise CompareError(f"{path}: {what}: {exc}") from None
+    return LoadedImage(Path(path), linear, space, working, file_digest(Path(path)), str(spec.format))

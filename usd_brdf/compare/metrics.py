@@ -1,0 +1,80 @@
+"""Image metrics of a CG frame against its photograph, per pixel, then per region.
+
+* **FLIP** (NVIDIA's ꟻLIP, the ``flip-evaluator`` package; Andersson et al. 2020) on
+  the display-referred images (through the chosen OCIO view), LDR mode, 67 pixels per
+  degree. Large frames are cut into horizontal strips that overlap by ``FLIP_OVERLAP``
+  rows and run in parallel processes (the evaluator holds the GIL); every pixel's
+  value is taken from a strip where it lies at least ``FLIP_OVERLAP / 2`` rows from
+  the cut, so the map equals the single-pass map (tested).
+* **CIEDE2000** (colour-science) between the display-referred images taken to CIE
+  XYZ (D65, Y = 1 at display white) and CIE L*a*b*: the colour difference a person
+  sees on that display.
+* **Relative luminance error**: (mean Y_cg - mean Y_photo) / mean Y_photo over the
+  region, on the scene-linear images (after any exposure match).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+FLIP_OVERLAP = 128
+FLIP_PARALLEL_MIN_PIXELS = 1_000_000
+D65 = np.array([0.3127, 0.3290])
+
+
+def _flip_strip(reference: np.ndarray, test: np.ndarray) -> np.ndarray:
+    import flip_evaluator
+
+    error, _, _ = flip_evaluator.evaluate(reference, test, "LDR", inputsRGB=True, applyMagma=False,
+                                          computeMeanError=False)
+    return np.asarray(error, dtype=np.float32).reshape(reference.shape[:2])
+
+
+def flip_map(reference: np.ndarray, test: np.ndarray, workers: int = 2) -> np.ndarray:
+    """FLIP error (H, W) in [0, 1] of display-encoded ``test`` against ``reference`` (sRGB, [0, 1])."""
+    reference = np.ascontiguousarray(reference, dtype=np.float32)
+    test = np.ascontiguousarray(test, dtype=np.float32)
+    h = reference.shape[0]
+    if workers <= 1 or reference.shape[0] * reference.shape[1] < FLIP_PARALLEL_MIN_PIXELS:
+        return _flip_strip(reference, test)
+    cuts = np.linspace(0, h, workers + 1).astype(int)
+    half = FLIP_OVERLAP // 2
+    spans = [(max(0, a - FLIP_OVERLAP), min(h, b + FLIP_OVERLAP)) for a, b in zip(cuts[:-1], cuts[1:])]
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        parts = list(pool.map(_flip_strip, [reference[a:b] for a, b in spans], [test[a:b] for a, b in spans]))
+    out = np.empty(reference.shape[:2], np.float32)
+    for (a, b), (lo, _), part in zip(zip(cuts[:-1], cuts[1:]), spans, parts):
+        assert a - lo >= min(a, half)
+        out[a:b] = part[a - lo:b - lo]
+    return out
+
+
+def delta_e_2000_map(reference_xyz: np.ndarray, test_xyz: np.ndarray) -> np.ndarray:
+    """CIEDE2000 (H, W) between two CIE XYZ images (D65, Y = 1 at white)."""
+    import colour
+
+    lab_ref = colour.XYZ_to_Lab(reference_xyz, illuminant=D65)
+    lab_test = colour.XYZ_to_Lab(test_xyz, illuminant=D65)
+    return delta_e_2000_lab(lab_ref, lab_test)
+
+
+def delta_e_2000_lab(lab_reference: np.ndarray, lab_test: np.ndarray) -> np.ndarray:
+    """CIEDE2000 between CIE L*a*b* values (colour-science; Sharma, Wu & Dalal 2005)."""
+    import colour
+
+    return np.asarray(colour.difference.delta_E_CIE2000(lab_reference, lab_test), dtype=np.float32)
+
+
+def stats(values: np.ndarray, mask: np.ndarray) -> dict[str, float]:
+    """Mean and percentiles of a per-pixel map over a region."""
+    v = values[mask].astype(np.float64)
+    p50, p95, p99 = np.percentile(v, [50, 95, 99])
+    return {"mean": float(v.mean()), "p50": float(p50), "p95": float(p95), "p99": float(p99), "max": float(v.max())}
+
+
+def relative_luminance_error(y_test: np.ndarray, y_reference: np.ndarray, mask: np.ndarray) -> float:
+    ref = float(y_reference[mask].mean())
+    return float((y_test[mask].mean() - ref) / ref) if ref > 0 else float("inf")

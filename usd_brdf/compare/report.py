@@ -1,0 +1,127 @@
+"""The approval report: ``report.json``, the PNGs, and a self-contained ``report.html``.
+
+The HTML embeds its images as data URIs and needs no network: a side-by-side, a wipe
+(the photograph under the render, a slider moves the edge), the FLIP heat map (magma,
+0 to 1), the metrics per region with each verdict, and the provenance (inputs with
+their digests, colour spaces, the OCIO config, display and view, thresholds).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import atomic_path, write_bytes_atomic
+
+VERDICT_COLOUR = {"pass": "#2e7d32", "warn": "#ef6c00", "fail": "#c62828"}
+
+
+def write_png(path: Path, rgb01: np.ndarray) -> None:
+    """An 8-bit RGB PNG of display-encoded values in [0, 1], written atomically."""
+    import OpenImageIO as oiio
+
+    pixels = np.ascontiguousarray(np.round(np.clip(rgb01, 0.0, 1.0) * 255.0).astype(np.uint8))
+    spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], 3, oiio.UINT8)
+    spec.attribute("png:compressionLevel", 3)
+    with atomic_path(path) as tmp:
+        out = oiio.ImageOutput.create(str(tmp))
+        ok = out is not None and out.open(str(tmp), spec) and out.write_image(pixels)
+        err = out.geterror() if out is not None else oiio.geterror()
+        if out is not None:
+            out.close()
+        if not ok:
+            raise OSError(f"{path}: PNG write failed: {err}")
+
+
+def magma(values: np.ndarray) -> np.ndarray:
+    """A FLIP map (H, W) in [0, 1] as magma colours (H, W, 3) in [0, 1] (matplotlib's colormap)."""
+    from matplotlib import colormaps
+
+    lut = colormaps["magma"](np.linspace(0.0, 1.0, 256))[:, :3]
+    return lut[np.clip(np.round(values * 255.0), 0, 255).astype(np.int64)]
+
+
+def write_json(path: Path, report: dict) -> None:
+    write_bytes_atomic(path, (json.dumps(report, indent=2, sort_keys=True) + "\n").encode())
+
+
+def _data_uri(path: Path) -> str:
+    return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode("ascii")
+
+
+def _fmt(v) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else html.escape(str(v))
+
+
+def write_html(path: Path, report: dict, images: dict[str, Path]) -> None:
+    e = html.escape
+    rows = []
+    for name, region in report["regions"].items():
+        m = region["metrics"]
+        colour = VERDICT_COLOUR[region["verdict"]]
+        rows.append(
+            f"<tr><td>{e(name)}</td><td>{region['pixels']}</td><td>{_fmt(m['flip_mean'])}</td>"
+            f"<td>{_fmt(m['flip_p95'])}</td><td>{_fmt(m['de2000_mean'])}</td><td>{_fmt(m['de2000_p95'])}</td>"
+            f"<td>{m['luminance'] * 100:+.2f}%</td>"
+            f"<td style='color:{colour};font-weight:bold'>{e(region['verdict'])}</td>"
+            f"<td>{e('; '.join(region['reasons']) or '-')}</td></tr>")
+    inputs = []
+    for side in ("cg", "photo"):
+        i = report["inputs"][side]
+        inputs.append(f"<tr><td>{side}</td><td>{e(i['path'])}</td><td>{e(i['colorspace'])}</td>"
+                      f"<td><code>{e(i['sha256'][:16])}...</code></td><td>{i['width']}x{i['height']}</td></tr>")
+    verdict = report["verdict"]
+    thresholds = "".join(f"<tr><td>{e(k)}</td><td>{v['warn']:.4g}</td><td>{v['fail']:.4g}</td></tr>"
+                         for k, v in report["thresholds"]["thresholds"].items())
+    exposure = report["exposure_match"]
+    page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>Approval: {e(report['title'])} ({e(verdict)})</title>
+<style>
+body {{ font-family: system-ui, sans-serif; margin: 24px; background: #181818; color: #e8e8e8; }}
+h1 span {{ color: {VERDICT_COLOUR[verdict]}; }}
+.pair {{ display: flex; gap: 12px; flex-wrap: wrap; }} .pair figure {{ margin: 0; flex: 1 1 45%; }}
+img {{ max-width: 100%; display: block; }} .pair img, .wipe img, #flip {{ width: 100%; image-rendering: pixelated; }} figcaption {{ font-size: 13px; color: #aaa; padding: 4px 0; }}
+.wipe {{ position: relative; display: block; width: min(100%, 1200px); }} #flip {{ max-width: 1200px; }}
+.wipe img.top {{ position: absolute; left: 0; top: 0; clip-path: inset(0 50% 0 0); }}
+.wipe .edge {{ position: absolute; top: 0; bottom: 0; left: 50%; width: 2px; background: #fff; }}
+table {{ border-collapse: collapse; margin: 8px 0 20px; }} td, th {{ border: 1px solid #444; padding: 4px 8px; }}
+th {{ background: #262626; }} code {{ color: #9cdcfe; }}
+</style></head><body>
+<h1>Approval: {e(report['title'])} <span id="verdict">{e(verdict.upper())}</span></h1>
+<p>Display <b>{e(report['display'])}</b>, view <b>{e(report['view'])}</b>; working space {e(report['working_space'])};
+OCIO config <code>{e(report['ocio_config'])}</code>; exposure match: {e(str(exposure['region']))}
+(x{exposure['scale']:.4g}, {exposure['stops']:+.3f} stops).</p>
+<h2>Side by side</h2>
+<div class="pair"><figure><img id="cg" alt="CG render" src="{_data_uri(images['cg'])}"><figcaption>CG render</figcaption></figure>
+<figure><img id="photo" alt="photograph" src="{_data_uri(images['photo'])}"><figcaption>photograph</figcaption></figure></div>
+<h2>Wipe</h2>
+<div class="wipe" id="wipe"><img alt="photograph" src="{_data_uri(images['photo'])}">
+<img class="top" id="wipe-top" alt="CG render" src="{_data_uri(images['cg'])}"><div class="edge" id="wipe-edge"></div></div>
+<p><label>CG | photo <input id="wipe-slider" type="range" min="0" max="100" value="50"></label></p>
+<h2>FLIP error (magma, 0 to 1)</h2>
+<img id="flip" alt="FLIP heat map" src="{_data_uri(images['flip'])}">
+<h2>Metrics</h2>
+<table id="metrics"><tr><th>region</th><th>pixels</th><th>FLIP mean</th><th>FLIP p95</th><th>&Delta;E00 mean</th>
+<th>&Delta;E00 p95</th><th>luminance</th><th>verdict</th><th>why</th></tr>{''.join(rows)}</table>
+<h2>Thresholds ({e(report['thresholds']['source'])})</h2>
+<table><tr><th>metric</th><th>warn</th><th>fail</th></tr>{thresholds}</table>
+<h2>Provenance</h2>
+<table><tr><th>input</th><th>file</th><th>colour space</th><th>sha256</th><th>size</th></tr>{''.join(inputs)}</table>
+<p>usd_brdf {e(report['usd_brdf_version'])}; {e(report['created'])}</p>
+<script>
+const slider = document.getElementById("wipe-slider");
+function wipe() {{
+  const v = Number(slider.value);
+  document.getElementById("wipe-top").style.clipPath = "inset(0 " + (100 - v) + "% 0 0)";
+  document.getElementById("wipe-edge").style.left = v + "%";
+}}
+slider.addEventListener("input", wipe);
+wipe();
+</script>
+</body></html>
+"""
+    write_bytes_atomic(path, page.encode())
