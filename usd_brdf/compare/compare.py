@@ -22,7 +22,7 @@ import numpy as np
 
 from . import CompareError
 from .images import load_image
-from .metrics import delta_e_2000_map, flip_map, relative_luminance_error, stats
+from .metrics import FlipJob, delta_e_2000_map, relative_luminance_error, stats
 from .regions import build_regions, load_mask
 from .report import magma, write_html, write_json, write_png
 from .thresholds import ORDER, judge, limits_for, load_thresholds
@@ -39,6 +39,7 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
     from .. import __version__
     from ..color.ocio import config_uri, display_to_xyz, display_view, get_config, luminance
 
+    clock = _Clock()
     limits = load_thresholds(thresholds)
     cg_img = load_image(cg, "CG render", cg_colorspace, ocio)
     photo_img = load_image(photo, "photograph", photo_colorspace, ocio, working=cg_img.working_space)
@@ -46,6 +47,7 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
         raise CompareError(f"sizes differ: {cg} is {cg_img.size[0]}x{cg_img.size[1]}, {photo} is "
                            f"{photo_img.size[0]}x{photo_img.size[1]}")
     width, height = cg_img.size
+    clock.lap("read")
     regions = build_regions(width, height, rois or [], load_mask(mask, width, height) if mask else None)
     working = cg_img.working_space
     cg_lin, photo_lin = cg_img.pixels, photo_img.pixels
@@ -67,14 +69,18 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
     try:
         cg_disp = display_view(cg_lin, working, display, view, ocio)
         photo_disp = display_view(photo_lin, working, display, view, ocio)
+        clock.lap("display")
+        flip_job = FlipJob(photo_disp, cg_disp, workers)          # runs in worker processes meanwhile
         de_map = delta_e_2000_map(display_to_xyz(photo_disp, display, ocio), display_to_xyz(cg_disp, display, ocio))
+        clock.lap("de2000")
     except Exception as exc:               # an OCIO display or view this config lacks
         from ..color.ocio import ColorError
 
         if isinstance(exc, ColorError):
             raise CompareError(str(exc)) from None
         raise
-    f_map = flip_map(photo_disp, cg_disp, workers)
+    f_map = flip_job.result()
+    clock.lap("flip (the rest)")
 
     region_reports, verdict = {}, "pass"
     for region in regions:
@@ -102,10 +108,26 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
                          "de2000": "colour-science CIEDE2000 on display-referred CIE L*a*b* (D65)",
                          "luminance": "(mean Y_cg - mean Y_photo) / mean Y_photo, scene-linear"},
         "usd_brdf_version": __version__,
+        "timings_s": clock.laps,
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }
     _write_folder(Path(out_dir), report, cg_disp, photo_disp, f_map)
+    clock.lap("report")
     return report
+
+
+class _Clock:
+    def __init__(self):
+        import time
+
+        self._time = time.perf_counter
+        self._last = self._time()
+        self.laps: dict[str, float] = {}
+
+    def lap(self, name: str) -> None:
+        now = self._time()
+        self.laps[name] = round(now - self._last, 3)
+        self._last = now
 
 
 def _write_folder(out: Path, report: dict, cg_disp, photo_disp, f_map) -> None:

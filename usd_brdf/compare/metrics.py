@@ -35,21 +35,37 @@ def _flip_strip(reference: np.ndarray, test: np.ndarray) -> np.ndarray:
 
 def flip_map(reference: np.ndarray, test: np.ndarray, workers: int = 2) -> np.ndarray:
     """FLIP error (H, W) in [0, 1] of display-encoded ``test`` against ``reference`` (sRGB, [0, 1])."""
-    reference = np.ascontiguousarray(reference, dtype=np.float32)
-    test = np.ascontiguousarray(test, dtype=np.float32)
-    h = reference.shape[0]
-    if workers <= 1 or reference.shape[0] * reference.shape[1] < FLIP_PARALLEL_MIN_PIXELS:
-        return _flip_strip(reference, test)
-    cuts = np.linspace(0, h, workers + 1).astype(int)
-    half = FLIP_OVERLAP // 2
-    spans = [(max(0, a - FLIP_OVERLAP), min(h, b + FLIP_OVERLAP)) for a, b in zip(cuts[:-1], cuts[1:])]
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        parts = list(pool.map(_flip_strip, [reference[a:b] for a, b in spans], [test[a:b] for a, b in spans]))
-    out = np.empty(reference.shape[:2], np.float32)
-    for (a, b), (lo, _), part in zip(zip(cuts[:-1], cuts[1:]), spans, parts):
-        assert a - lo >= min(a, half)
-        out[a:b] = part[a - lo:b - lo]
-    return out
+    return FlipJob(reference, test, workers).result()
+
+
+class FlipJob:
+    """FLIP started in worker processes (large frames), so the caller can compute other
+    metrics meanwhile; :meth:`result` stitches the strips."""
+
+    def __init__(self, reference: np.ndarray, test: np.ndarray, workers: int = 2):
+        self.reference = np.ascontiguousarray(reference, dtype=np.float32)
+        self.test = np.ascontiguousarray(test, dtype=np.float32)
+        h, w = self.reference.shape[:2]
+        self.pool = None
+        if workers <= 1 or h * w < FLIP_PARALLEL_MIN_PIXELS:
+            return
+        self.cuts = np.linspace(0, h, workers + 1).astype(int)
+        self.spans = [(max(0, a - FLIP_OVERLAP), min(h, b + FLIP_OVERLAP))
+                      for a, b in zip(self.cuts[:-1], self.cuts[1:])]
+        self.pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+        self.futures = [self.pool.submit(_flip_strip, self.reference[a:b], self.test[a:b]) for a, b in self.spans]
+
+    def result(self) -> np.ndarray:
+        if self.pool is None:
+            return _flip_strip(self.reference, self.test)
+        try:
+            parts = [f.result() for f in self.futures]
+        finally:
+            self.pool.shutdown()
+        out = np.empty(self.reference.shape[:2], np.float32)
+        for a, b, (lo, _), part in zip(self.cuts[:-1], self.cuts[1:], self.spans, parts):
+            out[a:b] = part[a - lo:b - lo]      # every kept row is >= FLIP_OVERLAP from a strip's cut edge
+        return out
 
 
 def delta_e_2000_map(reference_xyz: np.ndarray, test_xyz: np.ndarray) -> np.ndarray:

@@ -99,8 +99,8 @@ OCIO config <code>{e(report['ocio_config'])}</code>; exposure match: {e(str(expo
 <div class="pair"><figure><img id="cg" alt="CG render" src="{_data_uri(images['cg'])}"><figcaption>CG render</figcaption></figure>
 <figure><img id="photo" alt="photograph" src="{_data_uri(images['photo'])}"><figcaption>photograph</figcaption></figure></div>
 <h2>Wipe</h2>
-<div class="wipe" id="wipe"><img alt="photograph" src="{_data_uri(images['photo'])}">
-<img class="top" id="wipe-top" alt="CG render" src="{_data_uri(images['cg'])}"><div class="edge" id="wipe-edge"></div></div>
+<div class="wipe" id="wipe"><img id="wipe-base" alt="photograph">
+<img class="top" id="wipe-top" alt="CG render"><div class="edge" id="wipe-edge"></div></div>
 <p><label>CG | photo <input id="wipe-slider" type="range" min="0" max="100" value="50"></label></p>
 <h2>FLIP error (magma, 0 to 1)</h2>
 <img id="flip" alt="FLIP heat map" src="{_data_uri(images['flip'])}">
@@ -113,6 +113,9 @@ OCIO config <code>{e(report['ocio_config'])}</code>; exposure match: {e(str(expo
 <table><tr><th>input</th><th>file</th><th>colour space</th><th>sha256</th><th>size</th></tr>{''.join(inputs)}</table>
 <p>usd_brdf {e(report['usd_brdf_version'])}; {e(report['created'])}</p>
 <script>
+// each image is embedded once: the wipe shows the same two
+document.getElementById("wipe-base").src = document.getElementById("photo").src;
+document.getElementById("wipe-top").src = document.getElementById("cg").src;
 const slider = document.getElementById("wipe-slider");
 function wipe() {{
   const v = Number(slider.value);
