@@ -75,3 +75,12 @@ def test_render_benchmark_reports_its_ratios():
     for variant in ("scalar_rgb", "llvm_ad_rgb"):
         if f"ratio_to_{variant}" in result:
             assert result[f"mean_rel_diff_{variant}"] < 0.1      # same scene: the images agree
+
+
+def test_compare_benchmark_reports_its_phases():
+    out = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_compare.py")],
+                         capture_output=True, text=True, check=True, cwd=REPO, timeout=600)
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert (result["width"], result["height"]) == (2048, 1080)
+    assert set(result["timings_s"]) >= {"read", "display", "de2000", "flip (the rest)", "report"}
+    assert result["verdict"] in ("pass", "warn", "fail") and 0 < result["flip_mean"] < 1

@@ -525,6 +525,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_device(sub)
     _add_render(sub)
     _add_compare(sub)
+    _add_approve(sub)
     return parser
 
 
@@ -636,6 +637,27 @@ def _add_compare(sub) -> None:
     c.add_argument("--ocio", help="OCIO config URI or path (default: $OCIO, else the pinned built-in)")
     c.add_argument("--out", required=True, help="the report folder (report.json, report.html, PNGs)")
     c.set_defaults(func=cmd_compare)
+
+
+def cmd_approve(args: argparse.Namespace) -> int:
+    from .compare.approve import EXIT_FOR, approve
+
+    summary = approve(args.manifest, args.out, scheduler=args.scheduler, workers=args.workers)
+    for row in summary["entries"]:
+        print(f"{row['name']}: {row['verdict']} ({row['status']})" + (f": {row['error']}" if "error" in row else ""))
+    print(f"{summary['verdict'].upper()}: wrote {Path(args.out) / 'index.html'}")
+    return EXIT_FOR.get(summary["verdict"], EXIT_BAD_INPUT)
+
+
+def _add_approve(sub) -> None:
+    a = sub.add_parser("approve", help="render and compare every entry of a manifest on Dask "
+                                       "(exit 0 all pass, 1 a warning, 2 a failure, 3 bad input or an entry error)")
+    a.add_argument("manifest", help="TOML manifest: [defaults] and [[entry]] tables (docs/approvals.md)")
+    a.add_argument("--out", required=True, help="the folder for every entry's render and report, and index.html")
+    where = a.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", help="an existing Dask scheduler (default: a LocalCluster)")
+    where.add_argument("--workers", type=int, help="LocalCluster worker processes (default: all cores)")
+    a.set_defaults(func=cmd_approve)
 
 
 def _one_line_warnings(message, category, filename, lineno, file=None, line=None):

@@ -48,6 +48,9 @@ def merge(chunk_sums: list[np.ndarray], spp: int) -> np.ndarray:
 
 def scene_digest(path: str | os.PathLike) -> str:
     """sha256 of the flattened stage and of every table and texture file it uses."""
+    from ..usd import register
+
+    register()                   # before any stage opens in this process
     from pxr import Sdf, Usd, UsdUtils
 
     stage = Usd.Stage.Open(str(path), Usd.Stage.LoadAll)
