@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -40,6 +40,7 @@ def test_spherical_round_trip(tp):
 
 @given(arrays(np.float64, (3,), elements=st.floats(-1, 1)).filter(lambda v: np.linalg.norm(v) > 1e-3),
        arrays(np.float64, (3,), elements=st.floats(-1, 1)).filter(lambda v: np.linalg.norm(v) > 1e-3))
+@example(n=np.array([1.0, 1e-7, 0.0]), t=np.array([1.0, 0.0, 0.0]))     # nearly parallel: found by CI
 def test_local_frame_is_orthonormal_and_right_handed(n, t):
     f = frames.local_frame(n, t)
     assert np.allclose(f @ f.T, np.eye(3), atol=1e-9)

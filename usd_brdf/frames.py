@@ -70,20 +70,25 @@ def cos_theta(w: np.ndarray) -> np.ndarray:
 # --- the local shading frame -------------------------------------------------------
 
 
+TANGENT_MIN = 1e-6      # a tangent this close to parallel with the normal is replaced
+
+
 def local_frame(normal: np.ndarray, tangent: np.ndarray) -> np.ndarray:
     """Orthonormal frames ``(..., 3, 3)`` whose rows are (tangent, bitangent, normal).
 
-    ``tangent`` is made orthogonal to ``normal`` (Gram-Schmidt); the bitangent is
-    ``normal x tangent``, so the frame is right-handed. Where the tangent is
-    parallel to the normal, an arbitrary perpendicular tangent is chosen
+    ``tangent`` is made orthogonal to ``normal`` (Gram-Schmidt, applied twice); the
+    bitangent is ``normal x tangent``, so the frame is right-handed. Where the
+    tangent is (within ``TANGENT_MIN``) parallel to the normal, an arbitrary
+    perpendicular tangent is chosen
     (Duff et al., "Building an Orthonormal Basis, Revisited", JCGT 2017).
     """
     n = normalize(normal)
     t = np.asarray(tangent, dtype=np.float64)
     t = t - np.sum(t * n, axis=-1, keepdims=True) * n
+    t = t - np.sum(t * n, axis=-1, keepdims=True) * n        # twice: exact to rounding when t is near n
     t_len = np.linalg.norm(t, axis=-1, keepdims=True)
     fallback = _any_perpendicular(n)
-    t = np.where(t_len > 1e-9, t / np.maximum(t_len, 1e-300), fallback)
+    t = np.where(t_len > TANGENT_MIN, t / np.maximum(t_len, 1e-300), fallback)
     b = np.cross(n, t)
     return np.stack([t, b, n], axis=-2)
 

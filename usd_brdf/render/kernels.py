@@ -39,10 +39,11 @@ def shade_hits(positions, normals, uvs, ng_tri, tangents, material_ids, rotation
             nsx, nsy, nsz = -nsx, -nsy, -nsz
         ng_out[k, 0], ng_out[k, 1], ng_out[k, 2] = gx, gy, gz
         tx, ty, tz = tangents[tri, 0], tangents[tri, 1], tangents[tri, 2]
-        dot = tx * nsx + ty * nsy + tz * nsz
-        tx, ty, tz = tx - dot * nsx, ty - dot * nsy, tz - dot * nsz
+        for _ in range(2):                      # Gram-Schmidt twice, as frames.local_frame
+            dot = tx * nsx + ty * nsy + tz * nsz
+            tx, ty, tz = tx - dot * nsx, ty - dot * nsy, tz - dot * nsz
         tl = np.sqrt(tx * tx + ty * ty + tz * tz)
-        if tl > 1e-9:
+        if tl > 1e-6:
             tx, ty, tz = tx / tl, ty / tl, tz / tl
         else:
             sign = 1.0 if nsz >= 0.0 else -1.0
