@@ -2,7 +2,7 @@
 
 The "photo" is a real probe (courtyard.exr) tiled to 2048 x 1080; the "render" is it
 5% brighter with noise. ``usd_brdf.compare.compare`` runs end to end: both reads,
-OCIO conversion and display view, FLIP (parallel strips on every core), CIEDE2000,
+OCIO conversion and display view (two threads), FLIP, CIEDE2000,
 luminance, a region, the verdict, and the report folder (JSON, 4 PNGs, HTML with the
 images embedded). The alternative a user would pick is running flip-evaluator and
 colour-science by hand: their single-threaded time on the same pair is measured too.
@@ -12,7 +12,6 @@ Target: the whole comparison in <= 10 s on this machine. One JSON line.
 from __future__ import annotations
 
 import json
-import os
 import sys
 import tempfile
 import time
@@ -49,8 +48,7 @@ def main() -> int:
         _write(tmp / "photo.exr", tiled)
         _write(tmp / "cg.exr", render)
         start = time.perf_counter()
-        report = compare(tmp / "cg.exr", tmp / "photo.exr", tmp / "report", rois=["centre=512,270,1024,540"],
-                         workers=os.cpu_count() or 1)
+        report = compare(tmp / "cg.exr", tmp / "photo.exr", tmp / "report", rois=["centre=512,270,1024,540"])
         total = time.perf_counter() - start
         size = sum(p.stat().st_size for p in (tmp / "report").iterdir())
         # The by-hand alternative: the two libraries, single pass, on the same display images.

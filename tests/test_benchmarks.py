@@ -82,5 +82,5 @@ def test_compare_benchmark_reports_its_phases():
                          capture_output=True, text=True, check=True, cwd=REPO, timeout=600)
     result = json.loads(out.stdout.strip().splitlines()[-1])
     assert (result["width"], result["height"]) == (2048, 1080)
-    assert set(result["timings_s"]) >= {"read", "display", "de2000", "flip (the rest)", "report"}
+    assert set(result["timings_s"]) >= {"read", "display", "flip", "de2000", "report"}
     assert result["verdict"] in ("pass", "warn", "fail") and 0 < result["flip_mean"] < 1

@@ -57,7 +57,7 @@ def test_ciede2000_matches_sharmas_table():
 
 @pytest.fixture(scope="module")
 def photo_like():
-    """A real image (the courtyard probe, display-encoded) large enough for the parallel path."""
+    """A real image: the courtyard probe, display-encoded."""
     from usd_brdf.color.ocio import display_view
     from usd_brdf.render.scene import read_latlong
     from tests.conftest import SHARED_DATA
@@ -65,19 +65,12 @@ def photo_like():
     path = SHARED_DATA / "hdri" / "courtyard.exr"
     if not path.is_file():
         pytest.skip(f"{path} not found")
-    image = read_latlong(str(path))
-    tiled = np.concatenate([image, image[::-1]], axis=0)[:1100, :1000]   # 1.1 MP
-    return display_view(tiled, "Linear Rec.709 (sRGB)")
+    return display_view(read_latlong(str(path))[::2, ::2], "Linear Rec.709 (sRGB)")
 
 
-def test_flip_of_identical_images_is_zero(photo_like):
-    assert np.all(flip_map(photo_like, photo_like, workers=2) == 0.0)
-
-
-def test_parallel_strips_give_the_single_pass_map(photo_like):
+def test_flip_of_identical_images_is_zero_and_of_different_ones_is_not(photo_like):
+    assert np.all(flip_map(photo_like, photo_like) == 0.0)
     rng = np.random.default_rng(0)
     test = np.clip(photo_like * 1.1 + 0.02 * rng.standard_normal(photo_like.shape), 0, 1).astype(np.float32)
-    single = flip_map(photo_like, test, workers=1)
-    strips = flip_map(photo_like, test, workers=2)
-    assert single.mean() > 0.01
-    assert np.array_equal(single, strips)
+    error = flip_map(photo_like, test)
+    assert error.shape == photo_like.shape[:2] and 0.01 < error.mean() < 0.5 and error.max() <= 1.0

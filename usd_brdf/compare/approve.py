@@ -146,7 +146,7 @@ def run_entry(entry: dict, out_dir: str) -> dict:
     report = compare(render_path, entry["photo"], folder / "report", photo_colorspace=entry.get("photo_colorspace"),
                      mask=entry.get("mask"), rois=list(entry.get("rois", [])),
                      exposure_match=entry.get("exposure_match", "none"), display=entry.get("display"),
-                     view=entry.get("view"), thresholds=entry.get("thresholds"), workers=1, title=entry["name"])
+                     view=entry.get("view"), thresholds=entry.get("thresholds"), title=entry["name"])
     write_bytes_atomic(record, json.dumps({"digest": digest}).encode())
     return {"name": entry["name"], "verdict": report["verdict"], "status": "rendered",
             "report": f"{entry['name']}/report/report.html", "render_s": round(result.seconds, 2),

@@ -22,7 +22,7 @@ import numpy as np
 
 from . import CompareError
 from .images import load_image
-from .metrics import FlipJob, delta_e_2000_map, relative_luminance_error, stats
+from .metrics import delta_e_2000_map, flip_map, relative_luminance_error, stats
 from .regions import build_regions, load_mask
 from .report import magma, write_html, write_json, write_png
 from .thresholds import ORDER, judge, limits_for, load_thresholds
@@ -34,7 +34,7 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
             cg_colorspace: str | None = None, photo_colorspace: str | None = None, mask: str | None = None,
             rois: list[str] | None = None, exposure_match: str = "none", display: str | None = None,
             view: str | None = None, thresholds: str | None = None, ocio: str | None = None,
-            workers: int = 2, title: str | None = None) -> dict:
+            title: str | None = None) -> dict:
     """Compare, write the report folder ``out_dir``, return the report (its verdict under ``"verdict"``)."""
     from .. import __version__
     from ..color.ocio import config_uri, display_to_xyz, display_view, get_config, luminance
@@ -66,21 +66,22 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
     config = get_config(ocio)
     display = display or config.getDefaultDisplay()
     view = view or config.getDefaultView(display)
-    try:
-        cg_disp = display_view(cg_lin, working, display, view, ocio)
-        photo_disp = display_view(photo_lin, working, display, view, ocio)
-        clock.lap("display")
-        flip_job = FlipJob(photo_disp, cg_disp, workers)          # runs in worker processes meanwhile
-        de_map = delta_e_2000_map(display_to_xyz(photo_disp, display, ocio), display_to_xyz(cg_disp, display, ocio))
-        clock.lap("de2000")
-    except Exception as exc:               # an OCIO display or view this config lacks
-        from ..color.ocio import ColorError
+    from concurrent.futures import ThreadPoolExecutor
 
-        if isinstance(exc, ColorError):
-            raise CompareError(str(exc)) from None
-        raise
-    f_map = flip_job.result()
-    clock.lap("flip (the rest)")
+    from ..color.ocio import ColorError
+
+    try:
+        with ThreadPoolExecutor(2) as threads:          # OCIO's CPU processors release the GIL
+            cg_disp, photo_disp = threads.map(lambda im: display_view(im, working, display, view, ocio),
+                                              (cg_lin, photo_lin))
+            photo_xyz, cg_xyz = threads.map(lambda im: display_to_xyz(im, display, ocio), (photo_disp, cg_disp))
+    except ColorError as exc:               # an OCIO display or view this config lacks
+        raise CompareError(str(exc)) from None
+    clock.lap("display")
+    f_map = flip_map(photo_disp, cg_disp)
+    clock.lap("flip")
+    de_map = delta_e_2000_map(photo_xyz, cg_xyz)
+    clock.lap("de2000")
 
     region_reports, verdict = {}, "pass"
     for region in regions:

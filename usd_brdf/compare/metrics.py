@@ -2,10 +2,9 @@
 
 * **FLIP** (NVIDIA's ꟻLIP, the ``flip-evaluator`` package; Andersson et al. 2020) on
   the display-referred images (through the chosen OCIO view), LDR mode, 67 pixels per
-  degree. Large frames are cut into horizontal strips that overlap by ``FLIP_OVERLAP``
-  rows and run in parallel processes (the evaluator holds the GIL); every pixel's
-  value is taken from a strip where it lies at least ``FLIP_OVERLAP / 2`` rows from
-  the cut, so the map equals the single-pass map (tested).
+  degree, in one pass. (Strips in worker processes were tried: the evaluator holds
+  the GIL, and spawning workers cost more than the second core saved, 4.0 s against
+  2.8 s for 2048 x 1080.)
 * **CIEDE2000** (colour-science) between the display-referred images taken to CIE
   XYZ (D65, Y = 1 at display white) and CIE L*a*b*: the colour difference a person
   sees on that display.
@@ -15,13 +14,8 @@
 
 from __future__ import annotations
 
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
-
 import numpy as np
 
-FLIP_OVERLAP = 128
-FLIP_PARALLEL_MIN_PIXELS = 1_000_000
 D65 = np.array([0.3127, 0.3290])
 
 
@@ -33,47 +27,17 @@ def _flip_strip(reference: np.ndarray, test: np.ndarray) -> np.ndarray:
     return np.asarray(error, dtype=np.float32).reshape(reference.shape[:2])
 
 
-def flip_map(reference: np.ndarray, test: np.ndarray, workers: int = 2) -> np.ndarray:
+def flip_map(reference: np.ndarray, test: np.ndarray) -> np.ndarray:
     """FLIP error (H, W) in [0, 1] of display-encoded ``test`` against ``reference`` (sRGB, [0, 1])."""
-    return FlipJob(reference, test, workers).result()
-
-
-class FlipJob:
-    """FLIP started in worker processes (large frames), so the caller can compute other
-    metrics meanwhile; :meth:`result` stitches the strips."""
-
-    def __init__(self, reference: np.ndarray, test: np.ndarray, workers: int = 2):
-        self.reference = np.ascontiguousarray(reference, dtype=np.float32)
-        self.test = np.ascontiguousarray(test, dtype=np.float32)
-        h, w = self.reference.shape[:2]
-        self.pool = None
-        if workers <= 1 or h * w < FLIP_PARALLEL_MIN_PIXELS:
-            return
-        self.cuts = np.linspace(0, h, workers + 1).astype(int)
-        self.spans = [(max(0, a - FLIP_OVERLAP), min(h, b + FLIP_OVERLAP))
-                      for a, b in zip(self.cuts[:-1], self.cuts[1:])]
-        self.pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
-        self.futures = [self.pool.submit(_flip_strip, self.reference[a:b], self.test[a:b]) for a, b in self.spans]
-
-    def result(self) -> np.ndarray:
-        if self.pool is None:
-            return _flip_strip(self.reference, self.test)
-        try:
-            parts = [f.result() for f in self.futures]
-        finally:
-            self.pool.shutdown()
-        out = np.empty(self.reference.shape[:2], np.float32)
-        for a, b, (lo, _), part in zip(self.cuts[:-1], self.cuts[1:], self.spans, parts):
-            out[a:b] = part[a - lo:b - lo]      # every kept row is >= FLIP_OVERLAP from a strip's cut edge
-        return out
+    return _flip_strip(np.ascontiguousarray(reference, dtype=np.float32), np.ascontiguousarray(test, dtype=np.float32))
 
 
 def delta_e_2000_map(reference_xyz: np.ndarray, test_xyz: np.ndarray) -> np.ndarray:
     """CIEDE2000 (H, W) between two CIE XYZ images (D65, Y = 1 at white)."""
     import colour
 
-    lab_ref = colour.XYZ_to_Lab(reference_xyz, illuminant=D65)
-    lab_test = colour.XYZ_to_Lab(test_xyz, illuminant=D65)
+    lab_ref = colour.XYZ_to_Lab(np.asarray(reference_xyz, np.float64), illuminant=D65)
+    lab_test = colour.XYZ_to_Lab(np.asarray(test_xyz, np.float64), illuminant=D65)
     return delta_e_2000_lab(lab_ref, lab_test)
 
 

@@ -26,7 +26,7 @@ def write_png(path: Path, rgb01: np.ndarray) -> None:
 
     pixels = np.ascontiguousarray(np.round(np.clip(rgb01, 0.0, 1.0) * 255.0).astype(np.uint8))
     spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], 3, oiio.UINT8)
-    spec.attribute("png:compressionLevel", 3)
+    spec.attribute("png:compressionLevel", 1)      # fast: the report is written once, viewed a few times
     with atomic_path(path) as tmp:
         out = oiio.ImageOutput.create(str(tmp))
         ok = out is not None and out.open(str(tmp), spec) and out.write_image(pixels)
