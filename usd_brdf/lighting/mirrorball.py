@@ -1,0 +1,176 @@
+"""Mirror-ball photographs to lat-long light probes, and back.
+
+**Geometry.** The camera looks at a mirror sphere from far away (orthographic
+projection: the ball is small in the frame). In the camera frame (x right, y up,
+z toward the camera), the ball pixel at normalised offsets ``(u, w)`` from its centre
+(``u = (x - cx) / R``, ``w = (cy - y) / R``, image rows down) sees the sphere normal
+``n = (u, w, sqrt(1 - u^2 - w^2))``. The view ray ``d = (0, 0, -1)`` reflects to
+``r = d - 2 (d.n) n``: the world direction whose light that pixel shows. Conversely
+the light from direction ``omega`` appears where ``n`` is parallel to
+``omega - d``. Straight behind the ball (``omega = d``) maps onto the rim. That
+is the blind spot, where one ball shows nothing usable.
+
+**World frame.** ``view_dir`` is the direction the camera looks (world), ``up`` the
+world up (+Y, UsdLux's pole). The lat-long probe follows UsdLux DomeLight's
+convention, the OpenEXR lat-long map (:mod:`usd_brdf.render.environment`): +Y up;
+longitude 0 at +Z and +pi/2 at +X. So a probe unwrapped here and put on a DomeLight
+lights the scene from where the light really was.
+
+**Blind spot.** Directions within ``blind_spot_deg`` of ``view_dir`` and pixels beyond
+``rim`` of the radius are masked. They are filled from a second ball (``merge``, shot
+from another direction) or by diffusion from their neighbours.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import LightingError
+
+DEFAULT_RIM = 0.985            # usable fraction of the ball's radius (the rim is compressed and soft)
+DEFAULT_BLIND_SPOT_DEG = 25.0   # cone around the view direction that one ball cannot see well
+
+
+@dataclass(frozen=True)
+class Ball:
+    """Where the ball is in its photograph and how it was seen."""
+
+    center: tuple[float, float]          # pixels (x right, y down), the ball's centre
+    radius: float                        # pixels
+    view_dir: tuple[float, float, float] = (0.0, 0.0, -1.0)   # world direction the camera looks along
+    up: tuple[float, float, float] = (0.0, 1.0, 0.0)
+
+    def camera_frame(self) -> np.ndarray:
+        """Rows: the camera's x (right), y (up) and z (toward the camera) in world space."""
+        back = -np.asarray(self.view_dir, dtype=np.float64)
+        back /= np.linalg.norm(back)
+        up = np.asarray(self.up, dtype=np.float64)
+        right = np.cross(up, back)
+        if np.linalg.norm(right) < 1e-9:
+            raise LightingError(f"view direction {self.view_dir} is parallel to up {self.up}")
+        right /= np.linalg.norm(right)
+        return np.stack([right, np.cross(back, right), back])
+
+
+def latlong_directions(width: int, height: int) -> np.ndarray:
+    """World directions (H, W, 3) at the lat-long pixel centres (UsdLux / OpenEXR convention)."""
+    lon = np.pi - 2.0 * np.pi * (np.arange(width) + 0.5) / width
+    lat = 0.5 * np.pi - np.pi * (np.arange(height) + 0.5) / height
+    la, lo = np.meshgrid(lat, lon, indexing="ij")
+    return np.stack([np.cos(la) * np.sin(lo), np.sin(la), np.cos(la) * np.cos(lo)], axis=-1)
+
+
+def ball_pixels(ball: Ball, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Image positions (x, y) showing world ``directions`` (..., 3), and their ball radius fraction."""
+    frame = ball.camera_frame()
+    omega = directions @ frame.T                        # camera frame
+    n = omega + np.array([0.0, 0.0, 1.0])               # omega - d, d = (0, 0, -1)
+    norm = np.linalg.norm(n, axis=-1, keepdims=True)
+    n = np.where(norm > 1e-12, n / np.maximum(norm, 1e-300), np.array([1.0, 0.0, 0.0]))
+    x = ball.center[0] + n[..., 0] * ball.radius
+    y = ball.center[1] - n[..., 1] * ball.radius
+    return x, y, np.hypot(n[..., 0], n[..., 1])
+
+
+def reflected_directions(ball: Ball, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """For an image of ``shape`` (H, W): the world direction each ball pixel reflects, and
+    a mask of the pixels on the ball."""
+    h, w = shape
+    x = (np.arange(w) + 0.5 - ball.center[0]) / ball.radius
+    y = (ball.center[1] - (np.arange(h) + 0.5)) / ball.radius
+    u, v = np.meshgrid(x, y)
+    r2 = u * u + v * v
+    on = r2 < 1.0
+    nz = np.sqrt(np.maximum(1.0 - r2, 0.0))
+    n = np.stack([u, v, nz], axis=-1)
+    d = np.array([0.0, 0.0, -1.0])
+    refl = d - 2.0 * (n @ d)[..., None] * n
+    return refl @ ball.camera_frame(), on
+
+
+def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    h, w = image.shape[:2]
+    fx, fy = np.clip(x - 0.5, 0, w - 1), np.clip(y - 0.5, 0, h - 1)
+    x0, y0 = np.floor(fx).astype(int), np.floor(fy).astype(int)
+    x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
+    ax, ay = (fx - x0)[..., None], (fy - y0)[..., None]
+    top = (1 - ax) * image[y0, x0] + ax * image[y0, x1]
+    bottom = (1 - ax) * image[y1, x0] + ax * image[y1, x1]
+    return (1 - ay) * top + ay * bottom
+
+
+@dataclass
+class Unwrapped:
+    image: np.ndarray       # (H, W, 3) float32 radiance, lat-long
+    valid: np.ndarray       # (H, W) bool: seen by a ball (False: filled)
+    weight: np.ndarray      # (H, W) how far from the nearest blind spot (0..1)
+
+
+def unwrap(photo: np.ndarray, ball: Ball, width: int = 1024, rim: float = DEFAULT_RIM,
+           blind_spot_deg: float = DEFAULT_BLIND_SPOT_DEG, reflectance: float = 1.0) -> Unwrapped:
+    """The lat-long probe one ball shows (``width`` x ``width/2``), before filling.
+
+    ``reflectance`` is the ball's (a chrome ball reflects about 0.6-0.8 of the light):
+    the probe is the photograph divided by it.
+    """
+    if photo.ndim != 3 or photo.shape[2] < 3:
+        raise LightingError(f"mirror ball: expected an RGB image, found shape {photo.shape}")
+    h_img, w_img = photo.shape[:2]
+    cx, cy = ball.center
+    if ball.radius < 4 or cx - ball.radius < -1 or cy - ball.radius < -1 or cx + ball.radius > w_img + 1 \
+            or cy + ball.radius > h_img + 1:
+        raise LightingError(f"mirror ball: centre {cx:g},{cy:g} radius {ball.radius:g} does not fit the "
+                            f"{w_img}x{h_img} image")
+    height = width // 2
+    directions = latlong_directions(width, height)
+    x, y, frac = ball_pixels(ball, directions)
+    image = _bilinear(photo[:, :, :3].astype(np.float64), x, y) / reflectance
+    cos_view = directions @ -np.asarray(ball.view_dir, dtype=np.float64) / np.linalg.norm(ball.view_dir)
+    blind = cos_view < -np.cos(np.radians(blind_spot_deg))        # within the cone behind the ball
+    valid = (frac <= rim) & ~blind
+    # How much to trust a direction: 1 toward the camera, 0 at the edge of the blind spot.
+    weight = np.clip((cos_view + np.cos(np.radians(blind_spot_deg))) / (1 + np.cos(np.radians(blind_spot_deg))),
+                     0.0, 1.0) * valid
+    return Unwrapped(image.astype(np.float32), valid, weight)
+
+
+def merge(parts: list[Unwrapped]) -> Unwrapped:
+    """Two or more unwrapped balls (shot from different directions) blended by their weights."""
+    total = sum(p.weight for p in parts)
+    image = sum(p.image.astype(np.float64) * p.weight[..., None] for p in parts) / np.maximum(total, 1e-12)[..., None]
+    valid = total > 0
+    return Unwrapped(np.where(valid[..., None], image, 0.0).astype(np.float32), valid, np.clip(total, 0, 1))
+
+
+def fill(unwrapped: Unwrapped, iterations: int = 400) -> np.ndarray:
+    """The probe with its masked directions filled by diffusion from the valid ones
+    (Jacobi iterations of the Laplace equation, wrapping in longitude); float32 (H, W, 3)."""
+    image = unwrapped.image.astype(np.float64).copy()
+    valid = unwrapped.valid
+    if valid.all():
+        return image.astype(np.float32)
+    if not valid.any():
+        raise LightingError("mirror ball: no direction was seen")
+    mean = image[valid].mean(axis=0)
+    image[~valid] = mean
+    hole = ~valid
+    for _ in range(iterations):
+        up = np.concatenate([image[:1], image[:-1]], axis=0)
+        down = np.concatenate([image[1:], image[-1:]], axis=0)
+        left, right = np.roll(image, 1, axis=1), np.roll(image, -1, axis=1)
+        image[hole] = 0.25 * (up + down + left + right)[hole]
+    return image.astype(np.float32)
+
+
+def render_ball(probe_radiance, ball: Ball, size: int, reflectance: float = 1.0) -> np.ndarray:
+    """A photograph (size x size, float32 linear) of a mirror ball under a probe: what the
+    set photographer's camera records (ground truth for tests)."""
+    from ..render.environment import Environment
+
+    env = Environment(probe_radiance)
+    refl, on = reflected_directions(ball, (size, size))
+    out = np.zeros((size, size, 3))
+    out[on] = env.eval(refl[on].reshape(-1, 3)) * reflectance
+    return out.astype(np.float32)
