@@ -34,7 +34,7 @@ from usd_brdf.device.plan import load_plan, parse_plan
 from usd_brdf.device.simulator import simulate_raw
 from usd_brdf.edit.outliers import detect_outliers
 from usd_brdf.models import get_model
-from usd_brdf.raw import Flag
+from usd_brdf.raw import Flag, RawSamples
 from usd_brdf.resample import accuracy, parse_grid, resample
 from usd_brdf.resample.incident import IncidentInterpolator
 from usd_brdf.resample.pipeline import measure_incidents
@@ -56,7 +56,7 @@ planes_deg = [{", ".join(str(float(x)) for x in range(0, 360, 20))}]
                  (60.0, 90.0), (60.0, 180.0), (60.0, 270.0)])
 
 
-def cleaned(material: str, plan) -> "RawSamples":
+def cleaned(material: str, plan) -> RawSamples:
     raw, _ = simulate_raw(material, plan.points, seed=1)
     hit = detect_outliers(raw)
     return raw.with_flags(raw.flags | np.where(hit, int(Flag.AUTO_OUTLIER), 0).astype(np.uint32))

@@ -5,7 +5,6 @@ from __future__ import annotations
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK

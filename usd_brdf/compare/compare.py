@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import replace_dir
 from . import CompareError
 from .images import load_image
 from .metrics import delta_e_2000_map, flip_map, relative_luminance_error, stats
@@ -145,13 +146,7 @@ def _write_folder(out: Path, report: dict, cg_disp, photo_disp, f_map) -> None:
         report["images"] = {k: v.name for k, v in images.items()}
         write_json(staging / "report.json", report)
         write_html(staging / "report.html", report, images)
-        if out.exists():
-            trash = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
-            os.replace(out, trash / out.name)
-            os.replace(staging, out)
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            os.replace(staging, out)
+        replace_dir(staging, out)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise

@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from ..color.names import LINEAR_REC709
+from ..imageio import read_rgb
 from . import CompareError
 
 SRGB_ENCODED = "sRGB Encoded Rec.709 (sRGB)"
-MAX_PIXELS = 16384 * 16384
 
 
 @dataclass(frozen=True)
@@ -48,29 +48,7 @@ def file_digest(path: Path) -> str:
 
 def read_pixels(path: str | os.PathLike, what: str) -> tuple[np.ndarray, object]:
     """RGB float32 pixels (H, W, 3) as stored, and the OIIO spec; every failure is a CompareError."""
-    import OpenImageIO as oiio
-
-    path = Path(path)
-    if not path.is_file():
-        raise CompareError(f"{path}: {what} not found")
-    inp = oiio.ImageInput.open(str(path))
-    if inp is None:
-        raise CompareError(f"{path}: {what} cannot be opened as an image: {oiio.geterror() or 'unknown format'}")
-    try:
-        spec = inp.spec()
-        if spec.width * spec.height > MAX_PIXELS or spec.width < 1 or spec.height < 1:
-            raise CompareError(f"{path}: {what} is {spec.width}x{spec.height}; expected 1..{MAX_PIXELS} pixels")
-        pixels = inp.read_image(0, 0, 0, min(spec.nchannels, 3), oiio.FLOAT)
-        if pixels is None or inp.has_error:
-            raise CompareError(f"{path}: {what} is corrupt or truncated: {inp.geterror() or 'pixels unreadable'}")
-    finally:
-        inp.close()
-    pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, -1)
-    if pixels.shape[2] < 3:
-        pixels = np.repeat(pixels[:, :, :1], 3, axis=2)
-    if not np.all(np.isfinite(pixels)):
-        raise CompareError(f"{path}: {what} has non-finite pixels")
-    return pixels, spec
+    return read_rgb(path, what, CompareError)
 
 
 def default_space(spec, config) -> str:

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_path, write_bytes_atomic
+from ..atomic import write_bytes_atomic
+from ..imageio import write_image
 
 VERDICT_COLOUR = {"pass": "#2e7d32", "warn": "#ef6c00", "fail": "#c62828"}
 
@@ -24,17 +25,8 @@ def write_png(path: Path, rgb01: np.ndarray) -> None:
     """An 8-bit RGB PNG of display-encoded values in [0, 1], written atomically."""
     import OpenImageIO as oiio
 
-    pixels = np.ascontiguousarray(np.round(np.clip(rgb01, 0.0, 1.0) * 255.0).astype(np.uint8))
-    spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], 3, oiio.UINT8)
-    spec.attribute("png:compressionLevel", 1)      # fast: the report is written once, viewed a few times
-    with atomic_path(path) as tmp:
-        out = oiio.ImageOutput.create(str(tmp))
-        ok = out is not None and out.open(str(tmp), spec) and out.write_image(pixels)
-        err = out.geterror() if out is not None else oiio.geterror()
-        if out is not None:
-            out.close()
-        if not ok:
-            raise OSError(f"{path}: PNG write failed: {err}")
+    pixels = np.round(np.clip(rgb01, 0.0, 1.0) * 255.0).astype(np.uint8)
+    write_image(path, pixels, oiio.UINT8, None, {"png:compressionLevel": 1})   # fast: written once, viewed a few times
 
 
 def magma(values: np.ndarray) -> np.ndarray:

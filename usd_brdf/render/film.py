@@ -12,13 +12,11 @@ the camera along the ray in scene units), which Nuke and OIIO show as layers. Me
 
 from __future__ import annotations
 
-import json
 import os
-from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_path
+from ..imageio import write_image
 from ..errors import UsdBrdfError
 
 AOV_CHANNELS = {"albedo": ("R", "G", "B"), "normal": ("X", "Y", "Z"), "depth": ("Z",)}
@@ -32,29 +30,14 @@ class FilmError(UsdBrdfError):
 def write_exr(path: str | os.PathLike, beauty: np.ndarray, metadata: dict, aovs: dict | None = None) -> None:
     import OpenImageIO as oiio
 
-    path = Path(path)
     layers = [np.asarray(beauty, dtype=np.float32)]
     names = ["R", "G", "B"]
     for name, image in (aovs or {}).items():
         image = np.asarray(image, dtype=np.float32)
         layers.append(image if image.ndim == 3 else image[:, :, None])
         names += [f"{AOV_LAYER[name]}.{c}" for c in AOV_CHANNELS[name]]
-    pixels = np.ascontiguousarray(np.concatenate(layers, axis=2))
-    h, w, c = pixels.shape
-    spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
-    spec.channelnames = tuple(names)
-    spec.attribute("compression", "zip")
-    for key, value in metadata.items():
-        spec.attribute(key, value if isinstance(value, (str, int)) else json.dumps(value))
-    with atomic_path(path) as tmp:
-        out = oiio.ImageOutput.create(str(tmp))
-        if out is None:
-            raise FilmError(f"{path}: cannot create an EXR writer: {oiio.geterror()}")
-        ok = out.open(str(tmp), spec) and out.write_image(pixels)
-        err = out.geterror()
-        out.close()
-        if not ok:
-            raise FilmError(f"{path}: EXR write failed: {err}")
+    write_image(path, np.concatenate(layers, axis=2), oiio.FLOAT, tuple(names),
+                {"compression": "zip", **metadata}, FilmError)
 
 
 def write_display_png(path: str | os.PathLike, image: np.ndarray, space: str, display: str | None = None,
@@ -69,18 +52,6 @@ def write_display_png(path: str | os.PathLike, image: np.ndarray, space: str, di
     display = display or config.getDefaultDisplay()
     view = view or config.getDefaultView(display)
     shown = display_view(image, space, display, view, ocio)
-    pixels = np.ascontiguousarray(np.round(shown * 255.0).astype(np.uint8))
-    h, w, _ = pixels.shape
-    spec = oiio.ImageSpec(w, h, 3, oiio.UINT8)
-    spec.attribute("usdBrdf:display", display)
-    spec.attribute("usdBrdf:view", view)
-    with atomic_path(path) as tmp:
-        out = oiio.ImageOutput.create(str(tmp))
-        if out is None:
-            raise FilmError(f"{path}: cannot create a PNG writer: {oiio.geterror()}")
-        ok = out.open(str(tmp), spec) and out.write_image(pixels)
-        err = out.geterror()
-        out.close()
-        if not ok:
-            raise FilmError(f"{path}: PNG write failed: {err}")
+    write_image(path, np.round(shown * 255.0).astype(np.uint8), oiio.UINT8, None,
+                {"usdBrdf:display": display, "usdBrdf:view": view}, FilmError)
     return display, view

@@ -25,7 +25,6 @@ from __future__ import annotations
 import logging
 import os
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 
 import numpy as np
 
@@ -104,23 +103,9 @@ def load_scene(path: str | os.PathLike, camera: str | None = None, overrides: di
     ``working_space`` (default: the OCIO config's ``scene_linear`` role), the space the
     rendered radiance is in.
     """
-    from ..usd import register
+    from ..usd import open_stage
 
-    register()
-    from pxr import Tf, Usd
-
-    path = Path(path)
-    if not path.is_file():
-        raise SceneError(f"{path}: not found")
-    try:
-        stage = Usd.Stage.Open(str(path), Usd.Stage.LoadAll)
-    except Tf.ErrorException as exc:
-        from ..usd import tf_error_message
-
-        raise SceneError(f"{path}: cannot be opened as USD: {tf_error_message(exc)}") from None
-    errors = stage.GetCompositionErrors()
-    if errors:
-        raise SceneError(f"{path}: composition error: {errors[0]}")
+    stage = open_stage(path, None, SceneError)
     return stage_to_scene(stage, camera, overrides, time, str(path), working_space, ocio)
 
 
@@ -539,23 +524,10 @@ def _pole_is_z(prim) -> bool:
 
 
 def read_latlong(path: str) -> np.ndarray:
-    """An RGB lat-long image (H, W, 3) float32, linear as stored, via OpenImageIO."""
-    import OpenImageIO as oiio
+    """An RGB lat-long image (H, W, 3) float32, linear as stored (negatives clipped), via OpenImageIO."""
+    from ..imageio import read_rgb
 
-    buf = oiio.ImageBuf(path)
-    if buf.has_error:
-        raise SceneError(f"{path}: cannot be read as an image: {buf.geterror().strip()}")
-    pixels = buf.get_pixels(oiio.FLOAT)
-    if pixels is None or buf.has_error:
-        raise SceneError(f"{path}: pixel data cannot be read: {buf.geterror().strip()}")
-    pixels = np.asarray(pixels, dtype=np.float32)
-    if pixels.ndim == 2:
-        pixels = pixels[:, :, None]
-    if pixels.shape[2] == 1:
-        pixels = np.repeat(pixels, 3, axis=2)
-    pixels = pixels[:, :, :3]
-    if not np.all(np.isfinite(pixels)):
-        raise SceneError(f"{path}: contains non-finite pixels")
+    pixels, _ = read_rgb(path, "lat-long image", SceneError)
     return np.maximum(pixels, 0.0)
 
 

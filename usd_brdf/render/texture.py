@@ -68,18 +68,9 @@ def read_texture(path: str, source_color_space: str = "auto") -> np.ndarray:
     """RGB texels (H, W, 3) float32, linear (sRGB decoded for 8-bit or ``sRGB`` sources)."""
     import OpenImageIO as oiio
 
+    from ..imageio import read_rgb
     from .scene import SceneError
 
-    buf = oiio.ImageBuf(path)
-    if buf.has_error:
-        raise SceneError(f"{path}: cannot be read as a texture: {buf.geterror().strip()}")
-    spec = buf.spec()
-    pixels = buf.get_pixels(oiio.FLOAT)
-    if pixels is None or buf.has_error:
-        raise SceneError(f"{path}: texture pixels cannot be read: {buf.geterror().strip()}")
-    pixels = np.asarray(pixels, dtype=np.float32)
-    if pixels.ndim == 2:
-        pixels = pixels[:, :, None]
-    pixels = np.repeat(pixels[:, :, :1], 3, axis=2) if pixels.shape[2] < 3 else pixels[:, :, :3]
+    pixels, spec = read_rgb(path, "texture", SceneError)
     encoded = source_color_space == "sRGB" or (source_color_space == "auto" and spec.format == oiio.UINT8)
     return srgb_to_linear(pixels) if encoded else pixels

@@ -30,6 +30,30 @@ def tf_error_message(exc: Exception) -> str:
     return " ".join(text.split())
 
 
+def open_stage(path, what: str | None = None, error: type[Exception] | None = None, composition_errors: bool = True):
+    """``path`` opened with payloads loaded, after :func:`register`; a missing file, a
+    parse error (``file:line:col``) or, when ``composition_errors``, a composition error
+    raises ``error`` (default :class:`UsdError`) with one line naming the file."""
+    error = error or UsdError
+    register()
+    from pxr import Tf, Usd
+
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"{path}: {what + ' layer ' if what else ''}not found")
+    kind = f"a USD {what} layer" if what else "USD"
+    try:
+        stage = Usd.Stage.Open(str(path), Usd.Stage.LoadAll)
+    except Tf.ErrorException as exc:
+        raise error(f"{path}: cannot be opened as {kind}: {tf_error_message(exc)}") from None
+    if stage is None:
+        raise error(f"{path}: cannot be opened as {kind}")
+    errors = stage.GetCompositionErrors() if composition_errors else []
+    if errors:
+        raise error(f"{path}: composition error: {errors[0]}")
+    return stage
+
+
 def plugin_dir() -> Path:
     """The folder holding the schema's plugInfo.json (repository layout or installed package)."""
     here = Path(__file__).resolve().parent

@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 
 from ..atomic import write_bytes_atomic
-from . import UsdError, register, set_stage_metrics
+from . import UsdError, open_stage, register, set_stage_metrics
 from .paths import URL, require_contained
 
 STRENGTHS = ("weakerThanDescendants", "strongerThanDescendants")
@@ -48,7 +48,7 @@ def bind_all(shot: str | os.PathLike, bindings: list[tuple[str | os.PathLike, li
         raise UsdError(f"--strength: expected one of {STRENGTHS}, found {strength!r}")
     if purpose is not None and purpose not in PURPOSES:
         raise UsdError(f"--purpose: expected one of {PURPOSES}, found {purpose!r}")
-    shot_stage = _open(shot, "shot")
+    shot_stage = open_stage(shot, "shot")
     root = shot_stage.GetDefaultPrim()
     if not root:
         raise UsdError(f"{shot}: defaultPrim expected, found none")
@@ -116,25 +116,6 @@ def _author_binding(spec, rel_name: str, mat_path, strength: str) -> None:
     rel = Sdf.RelationshipSpec(spec, rel_name, custom=False)
     rel.targetPathList.explicitItems = [mat_path]
     rel.SetInfo("bindMaterialAs", strength)
-
-
-def _open(path: Path, what: str):
-    from pxr import Tf, Usd
-
-    if not path.is_file():
-        raise UsdError(f"{path}: {what} layer not found")
-    try:
-        stage = Usd.Stage.Open(str(path), Usd.Stage.LoadAll)
-    except Tf.ErrorException as exc:
-        first = str(exc).strip().splitlines()
-        raise UsdError(f"{path}: cannot be opened as a USD {what} layer: "
-                       f"{first[1].strip() if len(first) > 1 else first[0]}") from None
-    if stage is None:
-        raise UsdError(f"{path}: cannot be opened as a USD {what} layer")
-    errors = stage.GetCompositionErrors()
-    if errors:
-        raise UsdError(f"{path}: composition error: {errors[0]}")
-    return stage
 
 
 def _relative(target: Path, layer: Path) -> str:

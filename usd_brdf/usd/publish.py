@@ -28,7 +28,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..atomic import write_bytes_atomic
+from ..atomic import replace_dir, write_bytes_atomic
 from . import UsdError, register, set_stage_metrics
 from .paths import require_contained
 
@@ -81,7 +81,7 @@ def publish(table_path: str | os.PathLike, name: str, out_dir: str | os.PathLike
         require_contained(layer, staging)
         if usdz:
             package(layer, staging / f"{name}.usdz")
-        _replace_dir(staging, root / tag)
+        replace_dir(staging, root / tag)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
@@ -206,17 +206,6 @@ def package(layer: Path, out: Path) -> None:
     if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer)), str(tmp)):
         raise UsdError(f"{out}: usdz packaging failed")
     os.replace(tmp, out)
-
-
-def _replace_dir(staging: Path, final: Path) -> None:
-    """Move the finished version folder into place (replacing an existing one for --force)."""
-    if final.exists():
-        trash = Path(tempfile.mkdtemp(prefix=f".{final.name}.old.", dir=final.parent))
-        os.replace(final, trash / final.name)
-        os.replace(staging, final)
-        shutil.rmtree(trash, ignore_errors=True)
-    else:
-        os.replace(staging, final)
 
 
 def _fsync(path: Path) -> None:

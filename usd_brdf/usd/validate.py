@@ -20,7 +20,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import SCHEMA_NAME, UsdError, register
+from . import SCHEMA_NAME, open_stage
 from .paths import authored_problem, escapes
 
 
@@ -37,16 +37,10 @@ class Finding:
 
 def validate(path: str | os.PathLike) -> list[Finding]:
     """Every finding for the USD file at ``path`` (composed with payloads loaded)."""
-    register()
-    from pxr import Tf, Usd, UsdShade, UsdValidation
+    from pxr import Usd, UsdShade, UsdValidation
 
     path = Path(path)
-    if not path.is_file():
-        raise UsdError(f"{path}: not found")
-    try:
-        stage = Usd.Stage.Open(str(path), Usd.Stage.LoadAll)
-    except Tf.ErrorException as exc:
-        raise UsdError(f"{path}: cannot be opened as USD: {str(exc).strip().splitlines()[-1].strip()}") from None
+    stage = open_stage(path, composition_errors=False)      # those are CompositionErrorTest's findings
     findings = _usd_validation(stage, UsdValidation)
     if not Usd.SchemaRegistry().FindAppliedAPIPrimDefinition(SCHEMA_NAME):
         findings.append(Finding("error", str(path), "schema-registered", f"{SCHEMA_NAME} is not registered"))

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import OpenImageIO as oiio
 
-from ...atomic import atomic_path
+from ...imageio import write_image
 from ...errors import TableFormatError
 from ..brdf_table import UNITS, Axis, BrdfTable, check_axis
 from ..parameterization import PARAMETERIZATIONS
@@ -81,26 +81,16 @@ def write_table_exr(table: BrdfTable, path: str | os.PathLike) -> None:
         grid = np.concatenate([grid, table.confidence[..., None]], axis=-1)
         names.append(CONFIDENCE)
     pixels = np.ascontiguousarray(to_atlas(grid), dtype=np.float32)
-    height, width = pixels.shape[:2]
-    spec = oiio.ImageSpec(width, height, len(names), oiio.FLOAT)
-    spec.channelnames = tuple(names)
-    spec.attribute("compression", "zip")
-    spec.attribute("usdBrdf:formatVersion", FORMAT_VERSION)
-    spec.attribute("usdBrdf:parameterization", table.parameterization)
-    spec.attribute("usdBrdf:axes", json.dumps([a.to_json() for a in table.axes]))
-    spec.attribute("usdBrdf:channels", json.dumps(names))
-    spec.attribute("usdBrdf:colorSpace", table.color_space)
-    spec.attribute("usdBrdf:units", table.units)
-    spec.attribute("usdBrdf:provenance", json.dumps(table.provenance, sort_keys=True))
-    with atomic_path(path) as tmp:
-        out = oiio.ImageOutput.create(str(tmp))
-        if out is None:
-            raise TableFormatError(f"{path}: cannot create an EXR writer: {oiio.geterror()}")
-        ok = out.open(str(tmp), spec) and out.write_image(pixels)
-        err = out.geterror()
-        out.close()
-        if not ok:
-            raise TableFormatError(f"{path}: EXR write failed: {err}")
+    write_image(path, pixels, oiio.FLOAT, tuple(names), {
+        "compression": "zip",
+        "usdBrdf:formatVersion": FORMAT_VERSION,
+        "usdBrdf:parameterization": table.parameterization,
+        "usdBrdf:axes": json.dumps([a.to_json() for a in table.axes]),
+        "usdBrdf:channels": json.dumps(names),
+        "usdBrdf:colorSpace": table.color_space,
+        "usdBrdf:units": table.units,
+        "usdBrdf:provenance": json.dumps(table.provenance, sort_keys=True),
+    }, TableFormatError)
 
 
 # --- reading -----------------------------------------------------------------------
