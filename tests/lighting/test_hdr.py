@@ -1,0 +1,108 @@
+"""Merging brackets against ground truth: 8-bit exposures of a CC0 probe through a known
+camera response, with noise and quantisation, merged back."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from usd_brdf.lighting import LightingError
+from usd_brdf.lighting.hdr import Bracket, merge, read_bracket, read_times, recover_response
+from tests.conftest import SHARED_DATA
+
+RESPONSE_TOLERANCE = 0.02         # p95 of |f^-1 / truth - 1| over the well-exposed codes
+MEAN_REL_TOLERANCE = 0.05
+ENERGY_TOLERANCE = 0.05
+LUMA = np.array([0.2126, 0.7152, 0.0722])
+GAIN = 4.0
+
+
+def camera(x):
+    """A camera response with a shoulder: f(1) = 1."""
+    u = np.clip(x, 0.0, 1.0) ** 0.45
+    return 1.1 * u / (0.1 + u)
+
+
+def camera_inverse(y):
+    u = 0.1 * y / (1.1 - y)
+    return u ** (1.0 / 0.45)
+
+
+def shoot(probe, stops=20, step=2, seed=0, noise=0.002):
+    """What the photographer's camera writes: 8-bit codes, one exposure every ``step`` stops."""
+    rng = np.random.default_rng(seed)
+    times = np.array([2.0 ** -k for k in range(0, stops + 1, step)])
+    images = []
+    for t in times:
+        z = camera(probe * GAIN * t) + rng.normal(0.0, noise, probe.shape)
+        images.append((np.round(np.clip(z, 0, 1) * 255) / 255).astype(np.float32))
+    return Bracket(images, times, True, 8, [f"t{k}.png" for k in range(len(times))])
+
+
+@pytest.fixture(scope="module", params=["city.exr", "courtyard.exr"])
+def probe(request):
+    from usd_brdf.render.scene import read_latlong
+
+    path = SHARED_DATA / "hdri" / request.param
+    if not path.is_file():
+        pytest.skip(f"{path} not found")
+    return read_latlong(str(path)).astype(np.float64)
+
+
+def test_the_response_curve_is_recovered_within_two_percent(probe):
+    bracket = shoot(probe)
+    response = recover_response(bracket.images, bracket.times)
+    truth = camera_inverse(np.arange(256) / 255.0)
+    truth = truth / truth[128]                                    # known up to a scale: compare shapes
+    err = np.abs(response[10:246] / response[128] / truth[10:246, None] - 1.0)
+    assert np.percentile(err, 95) <= RESPONSE_TOLERANCE, f"p95 {np.percentile(err, 95):.4f}, max {err.max():.4f}"
+
+
+def test_a_16_stop_bracket_merges_back_to_the_probe(probe):
+    bracket = shoot(probe, stops=20)            # 20 stops: the sun of city.exr is not clipped away
+    merged = merge(bracket)
+    ok = probe @ LUMA > 1e-3
+    scale = np.median((probe @ LUMA)[ok] / (merged.radiance.astype(np.float64) @ LUMA)[ok])   # relative radiance
+    hdr = merged.radiance.astype(np.float64) * scale
+    rel = np.abs(hdr @ LUMA - probe @ LUMA) / (probe @ LUMA)
+    assert rel[ok].mean() <= MEAN_REL_TOLERANCE
+    assert (hdr @ LUMA).sum() == pytest.approx((probe @ LUMA).sum(), rel=ENERGY_TOLERANCE)
+    h, w = probe.shape[:2]
+    ka, kb = np.argmax(hdr @ LUMA), np.argmax(probe @ LUMA)
+    assert abs(ka // w - kb // w) <= 1 and abs(ka % w - kb % w) <= 1      # the sun's pixel (0.35 deg)
+    assert merged.clipped == 0.0
+
+
+def test_a_short_bracket_clips_the_sun_and_says_so(probe):
+    if probe.max() < 1000:
+        pytest.skip("no sun in this probe")
+    merged = merge(shoot(probe, stops=6))
+    assert merged.clipped > 0.0
+    ok = probe @ LUMA > 1e-3
+    scale = np.median((probe @ LUMA)[ok] / (merged.radiance.astype(np.float64) @ LUMA)[ok])
+    assert (merged.radiance.astype(np.float64) @ LUMA).sum() * scale < 0.95 * (probe @ LUMA).sum()
+
+
+def test_linear_exr_brackets_need_no_response(probe):
+    times = np.array([1.0, 1 / 16, 1 / 256, 1 / 4096, 1 / 65536])
+    clip = 8.0
+    images = [np.minimum(probe * t, clip).astype(np.float32) for t in times]
+    merged = merge(Bracket(images, times, False, 32, ["a.exr"] * 5))
+    ok = probe @ LUMA > 1e-3
+    rel = np.abs(merged.radiance @ LUMA - probe @ LUMA) / (probe @ LUMA)
+    assert merged.response is None and rel[ok].max() < 1e-4
+
+
+def test_times_from_a_list_file_and_bad_brackets(tmp_path):
+    listing = tmp_path / "times.txt"
+    listing.write_text("# file seconds\na.png 1/250\nb.png 0.5\n")
+    assert np.allclose(read_times(listing, ["x/a.png", "x/b.png"]), [0.004, 0.5])
+    listing.write_text("1/8\n2\n")
+    assert np.allclose(read_times(listing, ["a.png", "b.png"]), [0.125, 2.0])
+    listing.write_text("1/0\n2\n")
+    with pytest.raises(LightingError, match="is not a number of seconds"):
+        read_times(listing, ["a.png", "b.png"])
+    with pytest.raises(LightingError, match="at least 2 exposures"):
+        read_bracket([tmp_path / "a.png"])
+    with pytest.raises(LightingError, match="a.png: bracket exposure not found"):
+        read_bracket([tmp_path / "a.png", tmp_path / "b.png"])
