@@ -526,6 +526,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_render(sub)
     _add_compare(sub)
     _add_approve(sub)
+    _add_probe(sub)
     return parser
 
 
@@ -658,6 +659,104 @@ def _add_approve(sub) -> None:
     where.add_argument("--scheduler", help="an existing Dask scheduler (default: a LocalCluster)")
     where.add_argument("--workers", type=int, help="LocalCluster worker processes (default: all cores)")
     a.set_defaults(func=cmd_approve)
+
+
+# --- probe ------------------------------------------------------------------------
+
+
+def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != n:
+        raise UsdBrdfError(f"{what}: expected {n} comma-separated numbers, found {text!r}")
+    return values
+
+
+def cmd_probe_merge(args: argparse.Namespace) -> int:
+    import OpenImageIO as oiio
+
+    from .imageio import write_image
+    from .lighting.hdr import merge, read_bracket
+
+    bracket = read_bracket(args.bracket, args.times)
+    merged = merge(bracket)
+    write_image(args.out, merged.radiance, oiio.FLOAT, ("R", "G", "B"), {
+        "compression": "zip", "usdBrdf:colorSpace": args.colorspace, "oiio:ColorSpace": args.colorspace,
+        "usdBrdf:bracket": {"files": [Path(f).name for f in bracket.paths], "times_s": bracket.times.tolist(),
+                            "bits": bracket.bits, "clipped_fraction": merged.clipped,
+                            "response": None if merged.response is None else merged.response.tolist()}})
+    stops = float(np.log2(bracket.times.max() / bracket.times.min()))
+    print(f"wrote {args.out}: {len(bracket.images)} exposures over {stops:.1f} stops, "
+          f"{'response recovered (Debevec-Malik)' if bracket.encoded else 'linear inputs'}; "
+          f"{merged.clipped:.3%} of pixels clipped in every exposure")
+    return EXIT_OK
+
+
+def cmd_probe_unwrap(args: argparse.Namespace) -> int:
+    import OpenImageIO as oiio
+
+    from .imageio import read_rgb
+    from .lighting import LightingError
+    from .lighting.mirrorball import Ball, fill, merge, unwrap
+
+    def ball(path, center, radius, view):
+        if center is None or radius is None:
+            raise LightingError(f"{path}: give --center X,Y and --radius R of the ball (pixels)")
+        return Ball(_floats(center, 2, "--center"), float(radius), _floats(view, 3, "--view-dir"))
+
+    photo, _ = read_rgb(args.ball, "mirror-ball image", LightingError)
+    parts = [unwrap(photo, ball(args.ball, args.center, args.radius, args.view_dir), args.width,
+                    reflectance=args.reflectance)]
+    if args.second:
+        second, _ = read_rgb(args.second, "second mirror-ball image", LightingError)
+        parts.append(unwrap(second, ball(args.second, args.second_center or args.center,
+                                         args.second_radius or args.radius, args.second_view_dir),
+                            args.width, reflectance=args.reflectance))
+    result = merge(parts) if len(parts) > 1 else parts[0]
+    probe = fill(result)
+    from .imageio import write_image
+
+    write_image(args.out, probe, oiio.FLOAT, ("R", "G", "B"), {
+        "compression": "zip", "usdBrdf:colorSpace": args.colorspace, "oiio:ColorSpace": args.colorspace,
+        "usdBrdf:probe": {"convention": "UsdLux DomeLight lat-long (+Y up, -Z at u = 0, +X at u = 1/4)",
+                          "balls": [str(args.ball)] + ([str(args.second)] if args.second else []),
+                          "filled_fraction": float(1.0 - result.valid.mean()),
+                          "reflectance": args.reflectance}})
+    if args.mask_out:
+        write_image(args.mask_out, result.valid.astype(np.uint8) * 255, oiio.UINT8)
+    print(f"wrote {args.out}: {args.width}x{args.width // 2} lat-long, {1.0 - result.valid.mean():.1%} "
+          f"filled (blind spot and rim)")
+    return EXIT_OK
+
+
+def _add_probe(sub) -> None:
+    from .color.names import LINEAR_REC709
+
+    p = sub.add_parser("probe", help="HDR light probes from bracketed mirror-ball photographs")
+    ps = p.add_subparsers(dest="probe_cmd", required=True)
+    m = ps.add_parser("merge", help="merge a bracket (8/16-bit sRGB-encoded or linear EXR) into a linear HDR")
+    m.add_argument("bracket", nargs="+", help="the exposures")
+    m.add_argument("--times", help="exposure times: 'file seconds' or 'seconds' per line (default: EXIF)")
+    m.add_argument("--out", required=True, help="the HDR EXR")
+    m.add_argument("--colorspace", default=LINEAR_REC709, help="OCIO colour space of the result's primaries")
+    m.set_defaults(func=cmd_probe_merge)
+    u = ps.add_parser("unwrap", help="unwrap a mirror-ball HDR into a UsdLux lat-long probe")
+    u.add_argument("ball", help="the mirror-ball HDR image (linear)")
+    u.add_argument("--out", required=True, help="the lat-long EXR (DomeLight orientation)")
+    u.add_argument("--center", help="X,Y of the ball's centre in pixels")
+    u.add_argument("--radius", type=float, help="the ball's radius in pixels")
+    u.add_argument("--view-dir", default="0,0,-1", help="world direction the camera looked along (default 0,0,-1)")
+    u.add_argument("--second", help="a second ball image, shot from another direction, to fill the blind spot")
+    u.add_argument("--second-center")
+    u.add_argument("--second-radius", type=float)
+    u.add_argument("--second-view-dir", default="1,0,0")
+    u.add_argument("--width", type=int, default=1024, help="lat-long width (height is half)")
+    u.add_argument("--reflectance", type=float, default=1.0, help="the ball's reflectance (chrome: ~0.6-0.8)")
+    u.add_argument("--colorspace", default=LINEAR_REC709, help="OCIO colour space of the probe")
+    u.add_argument("--mask-out", help="also write the mask of directions seen (PNG, white = seen)")
+    u.set_defaults(func=cmd_probe_unwrap)
 
 
 def _one_line_warnings(message, category, filename, lineno, file=None, line=None):

@@ -106,3 +106,43 @@ def test_times_from_a_list_file_and_bad_brackets(tmp_path):
         read_bracket([tmp_path / "a.png"])
     with pytest.raises(LightingError, match="a.png: bracket exposure not found"):
         read_bracket([tmp_path / "a.png", tmp_path / "b.png"])
+
+
+def test_probe_merge_and_unwrap_on_the_command_line(capsys, tmp_path, probe):
+    """Synthesised set photographs through the CLI: a bracket of 8-bit PNGs of a mirror
+    ball, merged, unwrapped: the probe's sun comes back where it was."""
+    import OpenImageIO as oiio
+
+    from usd_brdf.lighting.mirrorball import Ball, latlong_directions, render_ball
+    from tests.conftest import run_cli
+
+    ball = Ball((128.0, 128.0), 120.0, (0.0, 0.0, -1.0))
+    photo = render_ball(probe, ball, 256).astype(np.float64)
+    bracket = shoot(photo, stops=20, step=2)
+    files = []
+    for k, image in enumerate(bracket.images):
+        path = tmp_path / f"ball_{k:02d}.png"
+        buf = oiio.ImageBuf(oiio.ImageSpec(256, 256, 3, oiio.UINT8))
+        buf.set_pixels(oiio.ROI(), np.round(image * 255).astype(np.uint8))
+        buf.write(str(path))
+        files.append(path)
+    (tmp_path / "times.txt").write_text("".join(f"{f.name} {t}\n" for f, t in zip(files, bracket.times)))
+    code, out, err = run_cli(capsys, "probe", "merge", *files, "--times", tmp_path / "times.txt",
+                             "--out", tmp_path / "ball.exr")
+    assert code == 0, err
+    assert "11 exposures over 20.0 stops, response recovered" in out
+    code, out, err = run_cli(capsys, "probe", "unwrap", tmp_path / "ball.exr", "--center", "128,128", "--radius",
+                             "120", "--width", "256", "--out", tmp_path / "probe.exr")
+    assert code == 0, err
+    spec = oiio.ImageBuf(str(tmp_path / "probe.exr")).spec()
+    assert (spec.width, spec.height) == (256, 128)
+    assert "UsdLux" in spec.get_string_attribute("usdBrdf:probe")
+    result = oiio.ImageBuf(str(tmp_path / "probe.exr")).get_pixels(oiio.FLOAT)
+    dirs = latlong_directions(256, 128).reshape(-1, 3)
+    from usd_brdf.render.environment import Environment
+
+    truth = Environment(probe.astype(np.float32)).eval(dirs).reshape(128, 256, 3)
+    a, b = dirs[np.argmax(result @ LUMA)], dirs[np.argmax(truth @ LUMA)]
+    assert np.degrees(np.arccos(np.clip(a @ b, -1, 1))) <= 2.0                # one lat-long pixel is 1.4 deg
+    code, _, err = run_cli(capsys, "probe", "unwrap", tmp_path / "ball.exr", "--out", tmp_path / "x.exr")
+    assert code == 3 and "give --center X,Y and --radius R" in err
