@@ -527,6 +527,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_compare(sub)
     _add_approve(sub)
     _add_probe(sub)
+    _add_plate(sub)
     return parser
 
 
@@ -757,6 +758,53 @@ def _add_probe(sub) -> None:
     u.add_argument("--colorspace", default=LINEAR_REC709, help="OCIO colour space of the probe")
     u.add_argument("--mask-out", help="also write the mask of directions seen (PNG, white = seen)")
     u.set_defaults(func=cmd_probe_unwrap)
+
+
+def cmd_plate_calibrate(args: argparse.Namespace) -> int:
+    import OpenImageIO as oiio
+
+    from .color.ocio import working_space
+    from .compare.images import load_image
+    from .imageio import write_image
+    from .lighting.plate import apply, calibrate_chart, calibrate_grey
+
+    working = working_space(args.ocio)
+    plate = load_image(args.plate, "plate", args.plate_colorspace, args.ocio)
+    pixels = plate.pixels
+    if args.grey:
+        calibration = calibrate_grey(pixels, _floats(args.grey, 4, "--grey"))
+    else:
+        encoded = plate.bit_depth in ("uint8", "uint16")
+        calibration = calibrate_chart(pixels, _floats(args.chart, 4, "--chart"), working, args.ocio,
+                                      clip_level=float(pixels.max()) if encoded else None, chart_name=args.chart_name)
+    write_image(args.out, apply(pixels, calibration), oiio.FLOAT, ("R", "G", "B"), {
+        "compression": "zip", "usdBrdf:colorSpace": working, "oiio:ColorSpace": working,
+        "usdBrdf:plateCalibration": {"method": calibration.method, "matrix": calibration.matrix.tolist(),
+                                     "residual_de2000": calibration.residual_de2000, "source": str(args.plate),
+                                     "source_sha256": plate.sha256, "source_colorspace": plate.source_space}})
+    detail = (f"{calibration.patches_used} patches, mean CIEDE2000 {calibration.residual_de2000:.2f}"
+              if calibration.method == "chart" else "grey card at 18%")
+    print(f"wrote {args.out}: {working}, {detail}")
+    return EXIT_OK
+
+
+def _add_plate(sub) -> None:
+    from .lighting.plate import CHART
+
+    p = sub.add_parser("plate", help="bring a photograph (plate) to scene-linear colour")
+    ps = p.add_subparsers(dest="plate_cmd", required=True)
+    c = ps.add_parser("calibrate", help="exposure and white balance from a grey card, or a 3x3 matrix from a "
+                                        "ColorChecker, into the working space")
+    c.add_argument("plate", help="the photograph (8/16-bit sRGB-encoded, or linear EXR)")
+    which = c.add_mutually_exclusive_group(required=True)
+    which.add_argument("--grey", metavar="X,Y,W,H", help="the grey card's rectangle (pixels)")
+    which.add_argument("--chart", metavar="X,Y,W,H", help="the ColorChecker's 4x6 patch area, dark skin top left")
+    c.add_argument("--chart-name", default=CHART, help=f"colour-science reference chart (default {CHART!r})")
+    c.add_argument("--plate-colorspace", help="OCIO colour space of the plate (default: sRGB-encoded for "
+                                              "8/16-bit files, else its metadata)")
+    c.add_argument("--ocio", help="OCIO config URI or path")
+    c.add_argument("--out", required=True, help="the calibrated plate (linear EXR, working space)")
+    c.set_defaults(func=cmd_plate_calibrate)
 
 
 def _one_line_warnings(message, category, filename, lineno, file=None, line=None):

@@ -73,9 +73,13 @@ def test_a_16_stop_bracket_merges_back_to_the_probe(probe):
     assert merged.clipped == 0.0
 
 
-def test_a_short_bracket_clips_the_sun_and_says_so(probe):
-    if probe.max() < 1000:
-        pytest.skip("no sun in this probe")
+def test_a_short_bracket_clips_the_sun_and_says_so():
+    from usd_brdf.render.scene import read_latlong
+
+    path = SHARED_DATA / "hdri" / "city.exr"             # the probe with a sun
+    if not path.is_file():
+        pytest.skip(f"{path} not found")
+    probe = read_latlong(str(path)).astype(np.float64)
     merged = merge(shoot(probe, stops=6))
     assert merged.clipped > 0.0
     ok = probe @ LUMA > 1e-3
