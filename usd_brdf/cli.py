@@ -688,6 +688,13 @@ def cmd_probe_merge(args: argparse.Namespace) -> int:
         "usdBrdf:bracket": {"files": [Path(f).name for f in bracket.paths], "times_s": bracket.times.tolist(),
                             "bits": bracket.bits, "clipped_fraction": merged.clipped,
                             "response": None if merged.response is None else merged.response.tolist()}})
+    if args.figures:
+        from .viz.lighting import exposures_figure, response_figure
+
+        Path(args.figures).mkdir(parents=True, exist_ok=True)
+        if merged.response is not None:
+            response_figure(merged.response, Path(args.figures) / "response.png")
+        exposures_figure(merged.radiance, Path(args.figures) / "exposures.png", args.colorspace)
     stops = float(np.log2(bracket.times.max() / bracket.times.min()))
     print(f"wrote {args.out}: {len(bracket.images)} exposures over {stops:.1f} stops, "
           f"{'response recovered (Debevec-Malik)' if bracket.encoded else 'linear inputs'}; "
@@ -727,6 +734,10 @@ def cmd_probe_unwrap(args: argparse.Namespace) -> int:
                           "reflectance": args.reflectance}})
     if args.mask_out:
         write_image(args.mask_out, result.valid.astype(np.uint8) * 255, oiio.UINT8)
+    if args.figure:
+        from .viz.lighting import probe_figure
+
+        probe_figure(probe, result.valid, args.figure, args.colorspace)
     print(f"wrote {args.out}: {args.width}x{args.width // 2} lat-long, {1.0 - result.valid.mean():.1%} "
           f"filled (blind spot and rim)")
     return EXIT_OK
@@ -742,6 +753,7 @@ def _add_probe(sub) -> None:
     m.add_argument("--times", help="exposure times: 'file seconds' or 'seconds' per line (default: EXIF)")
     m.add_argument("--out", required=True, help="the HDR EXR")
     m.add_argument("--colorspace", default=LINEAR_REC709, help="OCIO colour space of the result's primaries")
+    m.add_argument("--figures", help="also write response.png and exposures.png into this folder")
     m.set_defaults(func=cmd_probe_merge)
     u = ps.add_parser("unwrap", help="unwrap a mirror-ball HDR into a UsdLux lat-long probe")
     u.add_argument("ball", help="the mirror-ball HDR image (linear)")
@@ -757,6 +769,7 @@ def _add_probe(sub) -> None:
     u.add_argument("--reflectance", type=float, default=1.0, help="the ball's reflectance (chrome: ~0.6-0.8)")
     u.add_argument("--colorspace", default=LINEAR_REC709, help="OCIO colour space of the probe")
     u.add_argument("--mask-out", help="also write the mask of directions seen (PNG, white = seen)")
+    u.add_argument("--figure", help="also write a PNG of the probe with the filled directions outlined")
     u.set_defaults(func=cmd_probe_unwrap)
 
 

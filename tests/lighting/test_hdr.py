@@ -132,12 +132,15 @@ def test_probe_merge_and_unwrap_on_the_command_line(capsys, tmp_path, probe):
         files.append(path)
     (tmp_path / "times.txt").write_text("".join(f"{f.name} {t}\n" for f, t in zip(files, bracket.times)))
     code, out, err = run_cli(capsys, "probe", "merge", *files, "--times", tmp_path / "times.txt",
-                             "--out", tmp_path / "ball.exr")
+                             "--out", tmp_path / "ball.exr", "--figures", tmp_path / "fig")
     assert code == 0, err
+    assert sorted(p.name for p in (tmp_path / "fig").iterdir()) == ["exposures.png", "response.png"]
     assert "11 exposures over 20.0 stops, response recovered" in out
     code, out, err = run_cli(capsys, "probe", "unwrap", tmp_path / "ball.exr", "--center", "128,128", "--radius",
-                             "120", "--width", "256", "--out", tmp_path / "probe.exr")
+                             "120", "--width", "256", "--out", tmp_path / "probe.exr", "--figure",
+                             tmp_path / "fig" / "probe.png")
     assert code == 0, err
+    assert (tmp_path / "fig" / "probe.png").stat().st_size > 10_000
     spec = oiio.ImageBuf(str(tmp_path / "probe.exr")).spec()
     assert (spec.width, spec.height) == (256, 128)
     assert "UsdLux" in spec.get_string_attribute("usdBrdf:probe")
