@@ -66,6 +66,7 @@ def test_half_diff_round_trip(wi, wo):
 
 
 @given(upper_direction(), upper_direction())
+@example(wi=frames.spherical_to_direction(1e-05, 0.0), wo=frames.spherical_to_direction(1e-05, 1.0))
 def test_half_diff_ranges_and_swap(wi, wo):
     if np.linalg.norm(wi + wo) < 1e-3:
         return
@@ -74,9 +75,10 @@ def test_half_diff_ranges_and_swap(wi, wo):
     assert 0.0 <= ph < 2 * np.pi and 0.0 <= pd < 2 * np.pi
     th2, ph2, td2, pd2 = frames.to_half_diff(wo, wi)
     assert abs(th2 - th) < TOL and abs(td2 - td) < 1e-7
-    if np.sin(th) > 1e-6:
+    # An azimuth is ill-conditioned near its pole: about 1e-11 / sin(angle) rad of rounding.
+    if np.sin(th) > 1e-4:
         assert angle_diff(ph2, ph) < 1e-7
-    if np.sin(td) > 1e-6:
+    if np.sin(td) > 1e-4:
         assert angle_diff(pd2, pd + np.pi) < 1e-6
 
 
