@@ -153,3 +153,27 @@ def test_probe_merge_and_unwrap_on_the_command_line(capsys, tmp_path, probe):
     assert np.degrees(np.arccos(np.clip(a @ b, -1, 1))) <= 2.0                # one lat-long pixel is 1.4 deg
     code, _, err = run_cli(capsys, "probe", "unwrap", tmp_path / "ball.exr", "--out", tmp_path / "x.exr")
     assert code == 3 and "give --center X,Y and --radius R" in err
+
+
+def test_a_16_bit_bracket_is_read_and_merged(tmp_path):
+    import OpenImageIO as oiio
+
+    from usd_brdf.render.scene import read_latlong
+
+    probe = read_latlong(str(SHARED_DATA / "hdri" / "courtyard.exr")).astype(np.float64)[::4, ::4]
+    times = np.array([2.0 ** -k for k in range(0, 13, 2)])
+    files = []
+    for k, t in enumerate(times):
+        code = np.round(np.clip(camera(probe * GAIN * t), 0, 1) * 65535).astype(np.uint16)
+        buf = oiio.ImageBuf(oiio.ImageSpec(code.shape[1], code.shape[0], 3, oiio.UINT16))
+        buf.set_pixels(oiio.ROI(), code)
+        buf.write(str(tmp_path / f"b{k}.tif"))
+        files.append(tmp_path / f"b{k}.tif")
+    (tmp_path / "t.txt").write_text("".join(f"{t}\n" for t in times))
+    bracket = read_bracket(files, tmp_path / "t.txt")
+    assert bracket.bits == 16 and bracket.encoded
+    merged = merge(bracket)
+    ok = probe @ LUMA > 1e-3
+    scale = np.median((probe @ LUMA)[ok] / (merged.radiance.astype(np.float64) @ LUMA)[ok])
+    rel = np.abs(merged.radiance.astype(np.float64) @ LUMA * scale - probe @ LUMA) / (probe @ LUMA)
+    assert rel[ok].mean() <= MEAN_REL_TOLERANCE
