@@ -707,21 +707,28 @@ def cmd_probe_unwrap(args: argparse.Namespace) -> int:
 
     from .imageio import read_rgb
     from .lighting import LightingError
-    from .lighting.mirrorball import Ball, fill, merge, unwrap
+    from .lighting.mirrorball import Ball, detect_ball, fill, merge, unwrap
 
-    def ball(path, center, radius, view):
-        if center is None or radius is None:
-            raise LightingError(f"{path}: give --center X,Y and --radius R of the ball (pixels)")
+    found = []
+
+    def ball(image, path, center, radius, view):
+        if (center is None) != (radius is None):
+            raise LightingError(f"{path}: give both --center X,Y and --radius R, or neither (to detect the ball)")
+        if center is None:
+            centre, r = detect_ball(image)
+            found.append(f"{Path(path).name}: ball at {centre[0]:.1f},{centre[1]:.1f} radius {r:.1f} (detected)")
+            return Ball(centre, r, _floats(view, 3, "--view-dir"))
         return Ball(_floats(center, 2, "--center"), float(radius), _floats(view, 3, "--view-dir"))
 
     photo, _ = read_rgb(args.ball, "mirror-ball image", LightingError)
-    parts = [unwrap(photo, ball(args.ball, args.center, args.radius, args.view_dir), args.width,
+    parts = [unwrap(photo, ball(photo, args.ball, args.center, args.radius, args.view_dir), args.width,
                     reflectance=args.reflectance)]
     if args.second:
         second, _ = read_rgb(args.second, "second mirror-ball image", LightingError)
-        parts.append(unwrap(second, ball(args.second, args.second_center or args.center,
-                                         args.second_radius or args.radius, args.second_view_dir),
-                            args.width, reflectance=args.reflectance))
+        parts.append(unwrap(second, ball(second, args.second, args.second_center, args.second_radius,
+                                         args.second_view_dir), args.width, reflectance=args.reflectance))
+    for line in found:
+        print(line)
     result = merge(parts) if len(parts) > 1 else parts[0]
     probe = fill(result)
     from .imageio import write_image
@@ -758,8 +765,8 @@ def _add_probe(sub) -> None:
     u = ps.add_parser("unwrap", help="unwrap a mirror-ball HDR into a UsdLux lat-long probe")
     u.add_argument("ball", help="the mirror-ball HDR image (linear)")
     u.add_argument("--out", required=True, help="the lat-long EXR (DomeLight orientation)")
-    u.add_argument("--center", help="X,Y of the ball's centre in pixels")
-    u.add_argument("--radius", type=float, help="the ball's radius in pixels")
+    u.add_argument("--center", help="X,Y of the ball's centre in pixels (default: detected)")
+    u.add_argument("--radius", type=float, help="the ball's radius in pixels (default: detected)")
     u.add_argument("--view-dir", default="0,0,-1", help="world direction the camera looked along (default 0,0,-1)")
     u.add_argument("--second", help="a second ball image, shot from another direction, to fill the blind spot")
     u.add_argument("--second-center")

@@ -151,8 +151,15 @@ def test_probe_merge_and_unwrap_on_the_command_line(capsys, tmp_path, probe):
     truth = Environment(probe.astype(np.float32)).eval(dirs).reshape(128, 256, 3)
     a, b = dirs[np.argmax(result @ LUMA)], dirs[np.argmax(truth @ LUMA)]
     assert np.degrees(np.arccos(np.clip(a @ b, -1, 1))) <= 2.0                # one lat-long pixel is 1.4 deg
-    code, _, err = run_cli(capsys, "probe", "unwrap", tmp_path / "ball.exr", "--out", tmp_path / "x.exr")
-    assert code == 3 and "give --center X,Y and --radius R" in err
+    code, _, err = run_cli(capsys, "probe", "unwrap", tmp_path / "ball.exr", "--center", "1,2", "--out",
+                           tmp_path / "x.exr")
+    assert code == 3 and "give both --center X,Y and --radius R, or neither" in err
+    code, out, err = run_cli(capsys, "probe", "unwrap", tmp_path / "ball.exr", "--width", "256", "--out",
+                             tmp_path / "detected.exr")
+    assert code == 0, err and "(detected)" in out
+    detected = oiio.ImageBuf(str(tmp_path / "detected.exr")).get_pixels(oiio.FLOAT)
+    a2 = dirs[np.argmax(detected @ LUMA)]
+    assert np.degrees(np.arccos(np.clip(a2 @ b, -1, 1))) <= 2.0
 
 
 def test_a_16_bit_bracket_is_read_and_merged(tmp_path):

@@ -120,3 +120,23 @@ def test_a_ball_photographed_by_the_path_tracer_unwraps_to_the_sun_where_it_was(
     x = np.log(result.image @ LUMA + 1e-3)[result.valid]
     y = np.log(truth @ LUMA + 1e-3)[result.valid]
     assert np.corrcoef(x, y)[0, 1] > 0.95                            # the whole map, not mirrored
+
+
+@pytest.mark.parametrize("name, seed", [("courtyard.exr", 0), ("city.exr", 1), ("forest.exr", 2)])
+def test_the_ball_is_found_in_a_frame(name, seed):
+    """A ball at a random place and size in a 640 x 480 frame over a noisy grey table."""
+    from usd_brdf.lighting.mirrorball import detect_ball
+    from usd_brdf.render.scene import read_latlong
+
+    path = SHARED_DATA / "hdri" / name
+    if not path.is_file():
+        pytest.skip(f"{path} not found")
+    rng = np.random.default_rng(seed)
+    truth = Ball((320.0 + rng.uniform(-30, 30), 240.0 + rng.uniform(-20, 20)), 180.0 + rng.uniform(-15, 15))
+    photo = render_ball(read_latlong(str(path)), truth, 640)[:480]
+    yy, xx = np.mgrid[0:480, 0:640]
+    on = (xx + 0.5 - truth.center[0]) ** 2 + (yy + 0.5 - truth.center[1]) ** 2 < truth.radius ** 2
+    frame = np.where(on[..., None], photo, 0.3 + 0.02 * rng.standard_normal((480, 640, 3)))
+    centre, radius = detect_ball(frame)
+    assert np.hypot(centre[0] - truth.center[0], centre[1] - truth.center[1]) <= 1.5
+    assert abs(radius - truth.radius) <= 0.005 * truth.radius
