@@ -184,3 +184,25 @@ def test_a_16_bit_bracket_is_read_and_merged(tmp_path):
     scale = np.median((probe @ LUMA)[ok] / (merged.radiance.astype(np.float64) @ LUMA)[ok])
     rel = np.abs(merged.radiance.astype(np.float64) @ LUMA * scale - probe @ LUMA) / (probe @ LUMA)
     assert rel[ok].mean() <= MEAN_REL_TOLERANCE
+
+
+def test_exposure_times_come_from_exif(tmp_path):
+    """JPEGs as a camera writes them, with EXIF ExposureTime, need no list file."""
+    import OpenImageIO as oiio
+
+    from usd_brdf.render.scene import read_latlong
+
+    probe = read_latlong(str(SHARED_DATA / "hdri" / "courtyard.exr")).astype(np.float64)[::4, ::4]
+    times = np.array([1 / 2, 1 / 8, 1 / 32, 1 / 128, 1 / 512])
+    files = []
+    for k, t in enumerate(times):
+        spec = oiio.ImageSpec(probe.shape[1], probe.shape[0], 3, oiio.UINT8)
+        spec.attribute("ExposureTime", float(t))
+        spec.attribute("Compression", "jpeg:98")
+        buf = oiio.ImageBuf(spec)
+        buf.set_pixels(oiio.ROI(), np.round(np.clip(camera(probe * GAIN * t), 0, 1) * 255).astype(np.uint8))
+        buf.write(str(tmp_path / f"IMG_{k:04d}.jpg"))
+        files.append(tmp_path / f"IMG_{k:04d}.jpg")
+    bracket = read_bracket(files)
+    assert np.allclose(bracket.times, times, rtol=1e-6) and bracket.bits == 8
+    assert merge(bracket).clipped < 0.01
