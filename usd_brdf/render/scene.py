@@ -184,6 +184,7 @@ def _mesh(prim, xforms, time, loader):
     tangents = _primvar_corners(prim, "tangents", time, indices, counts, tri_corners, tri_faces, 3)
     if tangents is not None:
         tangents = tangents.mean(axis=1) @ m[:3, :3]
+        tangents /= np.maximum(np.linalg.norm(tangents, axis=1, keepdims=True), 1e-300)
     elif has_uv:
         tangents = _uv_tangents(positions, uvs)
     else:
