@@ -42,11 +42,10 @@ import hashlib
 import html
 import json
 import os
-import tomllib
 from pathlib import Path
 
 from ..atomic import write_bytes_atomic
-from . import CompareError
+from . import CompareError, load_toml
 
 ENTRY_KEYS = {"name", "scene", "material", "shot", "prims", "photo", "camera", "res", "spp", "seed", "max_depth",
               "models", "photo_colorspace", "exposure_match", "rois", "mask", "thresholds", "display", "view"}
@@ -57,12 +56,7 @@ EXIT_FOR = {"pass": 0, "warn": 1, "fail": 2}
 def load_manifest(path: str | os.PathLike) -> list[dict]:
     """The manifest's entries, defaults applied, paths made absolute, every key checked."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise CompareError(f"{path}: manifest not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise CompareError(f"{path}: not valid TOML: {exc}") from None
+    data = load_toml(path, "manifest")
     defaults = data.get("defaults", {})
     entries = data.get("entry", [])
     if not entries:

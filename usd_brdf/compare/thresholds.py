@@ -19,10 +19,9 @@ verdict is the worst region's.
 from __future__ import annotations
 
 import os
-import tomllib
 from pathlib import Path
 
-from . import CompareError
+from . import CompareError, load_toml
 
 METRICS = ("flip_mean", "flip_p95", "de2000_mean", "de2000_p95", "luminance")
 DEFAULTS = {
@@ -54,12 +53,7 @@ def load_thresholds(path: str | os.PathLike | None) -> dict:
     if path is None:
         return {"thresholds": {k: dict(v) for k, v in DEFAULTS.items()}, "regions": {}, "source": "defaults"}
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise CompareError(f"{path}: thresholds file not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise CompareError(f"{path}: not valid TOML: {exc}") from None
+    data = load_toml(path, "thresholds file")
     unknown = set(data) - {"thresholds", "regions"}
     if unknown:
         raise CompareError(f"{path}: unknown table(s) {sorted(unknown)}; expected [thresholds] and [regions.NAME]")

@@ -56,9 +56,6 @@ class DomeLight:
         """Radiance and sampling density for rays that left the scene along ``d`` (one lookup)."""
         return self.environment.eval_pdf(d)
 
-    def power_estimate(self, scene_radius: float) -> float:
-        return float(np.mean(self.environment.radiance @ np.array([0.2126, 0.7152, 0.0722]))) * 4 * np.pi \
-            * np.pi * scene_radius ** 2
 
 
 @dataclass(frozen=True)
@@ -106,9 +103,6 @@ class DistantLight:
         _, radiance = self.intersect(d, d)
         return radiance, self.pdf(d, d, None)
 
-    def power_estimate(self, scene_radius: float) -> float:
-        solid = 1.0 if self.delta else 2.0 * np.pi * (1.0 - self.cos_max)
-        return float(np.mean(self.radiance)) * solid * np.pi * scene_radius ** 2
 
 
 @dataclass(frozen=True)
@@ -162,8 +156,6 @@ class SphereLight:
         cos_max = np.sqrt(np.maximum(1.0 - sin2, 0.0))
         return np.where(outside & np.isfinite(t), 1.0 / (2.0 * np.pi * np.maximum(1.0 - cos_max, 1e-12)), 0.0)
 
-    def power_estimate(self, scene_radius: float) -> float:
-        return float(np.mean(self.radiance)) * np.pi * 4.0 * np.pi * self.radius ** 2
 
 
 @dataclass(frozen=True)
@@ -216,5 +208,3 @@ class RectLight:
         cos_l = -(wi @ self.emit_normal)
         return np.where(np.isfinite(t) & (cos_l > 1e-9), t ** 2 / (self.area * np.maximum(cos_l, 1e-300)), 0.0)
 
-    def power_estimate(self, scene_radius: float) -> float:
-        return float(np.mean(self.radiance)) * np.pi * self.area

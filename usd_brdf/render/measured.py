@@ -10,17 +10,6 @@ from .bsdf import Bsdf, CosineLobe
 TABLE_LOBE_WEIGHT = 0.8      # the rest is cosine sampling, for what the tabulation resolves coarsely
 
 
-class TableLobe:
-    def __init__(self, sampler: TableSampler):
-        self.sampler = sampler
-
-    def sample(self, wo, u1, u2):
-        return self.sampler.sample(wo, u1, u2)
-
-    def pdf(self, wi, wo):
-        return self.sampler.pdf(wi, wo)
-
-
 def table_bsdf(table, factor=1.0, sampler: TableSampler | None = None) -> Bsdf:
     """``factor * table.eval`` (scale x tint per channel), sampled by MIS of its tabulated
     ``f cos`` distribution and cosine (balance heuristic, one-sample mixture)."""
@@ -32,5 +21,7 @@ def table_bsdf(table, factor=1.0, sampler: TableSampler | None = None) -> Bsdf:
     def f(wi, wo):
         return table.eval(wi, wo).astype(np.float64) * factor
 
-    return Bsdf(f, ((TABLE_LOBE_WEIGHT, TableLobe(sampler)), (1.0 - TABLE_LOBE_WEIGHT, CosineLobe())),
+    # A TableSampler is a Lobe as it is: sample(wo, u1, u2) and pdf(wi, wo).
+    return Bsdf(f, ((TABLE_LOBE_WEIGHT, sampler),
+                  (1.0 - TABLE_LOBE_WEIGHT, CosineLobe())),
                 f"table:{table.provenance.get('model', '') or table.parameterization}")
