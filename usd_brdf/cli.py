@@ -22,6 +22,7 @@ import json
 import logging
 import os
 import sys
+import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -403,13 +404,27 @@ def _host_port(text: str) -> tuple[str, int]:
 
 
 def cmd_device_simulate(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from .device.simulator import Defects, Link, SimulatedDevice, announce_line, serve_pty, serve_tcp
     from .models import get_model
 
-    get_model(args.material)  # an unknown material fails before anything is served
+    if args.preset:
+        from .device.presets import load_preset
+
+        preset = load_preset(args.preset)
+        material, seed, defects = preset.material, preset.seed, preset.defects
+    else:
+        material, seed = args.material, 0
+        defects = Defects()
+    get_model(material)  # an unknown material fails before anything is served
+    seed = args.seed if args.seed is not None else seed
+    if args.noise is not None or args.outlier_rate is not None:
+        defects = replace(defects, **{k: v for k, v in (("noise", args.noise), ("outlier_rate", args.outlier_rate))
+                                      if v is not None})
     truth = open(args.truth, "a", encoding="utf-8") if args.truth else None
-    device = SimulatedDevice(args.material, args.seed, Defects(args.noise, args.outlier_rate), truth)
-    link = Link(device, args.fault_rate, args.seed, args.stall, args.hangup_after, args.reset_after)
+    device = SimulatedDevice(material, seed, defects, truth)
+    link = Link(device, args.fault_rate, seed, args.stall, args.hangup_after, args.reset_after)
     try:
         if args.listen:
             serve_tcp(link, *args.listen, announce=announce_line)
@@ -477,17 +492,20 @@ def _add_device(sub) -> None:
     dev = sub.add_parser("device", help="the reflectometer simulator")
     dsub = dev.add_subparsers(dest="device_command", required=True, metavar="COMMAND")
     sim = dsub.add_parser("simulate", help="serve the device protocol for a ground-truth material")
-    sim.add_argument("--material", required=True, help="a model name from usd_brdf.models (e.g. silk_lining)")
+    which = sim.add_mutually_exclusive_group(required=True)
+    which.add_argument("--material", help="a model name from usd_brdf.models (e.g. silk_lining)")
+    which.add_argument("--preset", metavar="FILE", help="a material preset: model and device defects "
+                                                        "(assets/materials/*.toml)")
     where = sim.add_mutually_exclusive_group()
     where.add_argument("--pty", action="store_true", help="serve on a new pseudo-terminal (default)")
     where.add_argument("--listen", type=_host_port, metavar="127.0.0.1:PORT", help="serve on a loopback TCP port")
-    sim.add_argument("--noise", type=float, default=0.01, help="relative measurement noise (default 0.01)")
-    sim.add_argument("--outlier-rate", type=float, default=0.002)
+    sim.add_argument("--noise", type=float, help="relative measurement noise (default: the preset's, else 0.01)")
+    sim.add_argument("--outlier-rate", type=float, help="outliers per reading (default: the preset's, else 0.002)")
     sim.add_argument("--fault-rate", type=float, default=0.0, help="link faults per reply")
     sim.add_argument("--stall", type=float, default=1.5, help="seconds a stalled reply is late (default 1.5)")
     sim.add_argument("--hangup-after", type=int, default=None, metavar="N", help="drop the link once after N replies")
     sim.add_argument("--reset-after", type=int, default=None, metavar="N", help="reset the device once after N replies")
-    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--seed", type=int, help="defects' random seed (default: the preset's, else 0)")
     sim.add_argument("--truth", metavar="FILE", help="append every measurement's ground truth (JSON lines)")
     sim.set_defaults(func=cmd_device_simulate)
 
@@ -501,6 +519,37 @@ def _add_device(sub) -> None:
     acq.add_argument("--timeout", type=float, default=0.5, help="seconds to wait for each reply (default 0.5)")
     acq.add_argument("--log", metavar="FILE", help="write every line sent to and read from the device to FILE")
     acq.set_defaults(func=cmd_acquire)
+
+
+# --- demo --------------------------------------------------------------------------
+
+EXIT_POINT_NOT_SHOWN = 2
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+
+    start = time.perf_counter()
+    summary = run_demo(args.out_dir, quick=args.quick, assets=args.assets)
+    point = summary["point"]
+    m, p, r = point["measured"], point["plastic"], point["ratios"]
+    print(f"measured: {m['verdict']} (FLIP {m['flip_mean']:.4f}, dE00 {m['de2000_mean']:.3f}); "
+          f"UsdPreviewSurface: {p['verdict']} (FLIP {p['flip_mean']:.4f}, dE00 {p['de2000_mean']:.3f}); "
+          f"fallback/measured: FLIP {r['flip_mean']:.2f}x, dE00 {r['de2000_mean']:.2f}x")
+    verdict = "the measured material passes and beats the fallback" if point["holds"] else \
+        "NOT SHOWN: the measured material does not pass with 2x lower FLIP and CIEDE2000"
+    print(f"{verdict}; {time.perf_counter() - start:.0f} s; open {Path(args.out_dir) / 'index.html'}")
+    return EXIT_OK if point["holds"] else EXIT_POINT_NOT_SHOWN
+
+
+def _add_demo(sub) -> None:
+    d = sub.add_parser("demo", help="the whole pipeline end to end on the shipped defaults: measure, clean, "
+                                    "resample, publish, bind, light, render, approve (exit 0 when the measured "
+                                    "material passes and beats its fallback 2x, 2 when not, 3 bad input)")
+    d.add_argument("out_dir", metavar="OUT_DIR", help="the result folder (replaced whole); open its index.html")
+    d.add_argument("--quick", action="store_true", help="a smaller scan and frame (<= 3 minutes on 2 cores)")
+    d.add_argument("--assets", help="the shipped assets folder (default: ./assets, else the source tree's)")
+    d.set_defaults(func=cmd_demo)
 
 
 # --- main --------------------------------------------------------------------------
@@ -528,6 +577,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_approve(sub)
     _add_probe(sub)
     _add_plate(sub)
+    _add_demo(sub)
     return parser
 
 
@@ -559,7 +609,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     settings = RenderSettings(width, height, args.spp, args.seed, args.max_depth, threads)
     progress = _render_bar if sys.stderr.isatty() else None
     result = render_file(args.scene, settings, camera=args.camera, overrides=overrides, aovs=aovs, ocio=args.ocio,
-                         progress_factory=progress, scheduler=args.scheduler, workers=args.workers)
+                         progress_factory=progress, scheduler=args.scheduler, workers=args.workers,
+                         render_context=args.render_context)
     write_exr(args.out, result.image, metadata(result, args.scene, args.ocio), result.aovs)
     shown = ""
     if args.display:
@@ -593,6 +644,9 @@ def _add_render(sub) -> None:
     r.add_argument("--aov", help="comma-separated AOV layers in the EXR: albedo, normal, depth")
     r.add_argument("--model", action="append", metavar="MATERIAL=MODEL",
                    help="render a Material with an analytic model from usd_brdf.models (repeatable)")
+    r.add_argument("--render-context", choices=("usdBrdf", "universal"), default="usdBrdf",
+                   help="usdBrdf: measured shaders first (default); universal: every Material by its "
+                        "UsdPreviewSurface fallback, as a renderer without usd_brdf sees it")
     r.add_argument("--ocio", help="OCIO config URI or path (default: $OCIO, else the pinned built-in)")
     r.add_argument("--threads", type=int, help="threads on this machine (default: all cores)")
     where = r.add_mutually_exclusive_group()
@@ -610,7 +664,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     report = compare(args.cg, args.photo, args.out, cg_colorspace=args.cg_colorspace,
                      photo_colorspace=args.photo_colorspace, mask=args.mask, rois=args.roi or [],
                      exposure_match=args.exposure_match, display=args.display, view=args.view,
-                     thresholds=args.thresholds, ocio=args.ocio)
+                     thresholds=args.thresholds, ocio=args.ocio, spatial=args.de2000 == "scielab")
     for name, region in report["regions"].items():
         m = region["metrics"]
         print(f"{name}: {region['verdict']}: FLIP mean {m['flip_mean']:.4f} p95 {m['flip_p95']:.4f}, "
@@ -635,6 +689,9 @@ def _add_compare(sub) -> None:
                    help="scale the render so its mean luminance in REGION (frame or a --roi) matches the photo's")
     c.add_argument("--display", help="OCIO display (default: the config's)")
     c.add_argument("--view", help="OCIO view (default: the display's)")
+    c.add_argument("--de2000", choices=("scielab", "pixel"), default="scielab",
+                   help="CIEDE2000 on S-CIELAB filtered images at 67 ppd (default: unresolvable pixel noise does "
+                        "not count) or per pixel")
     c.add_argument("--thresholds", help="TOML thresholds (default: the built-in ones, docs/approvals.md)")
     c.add_argument("--ocio", help="OCIO config URI or path (default: $OCIO, else the pinned built-in)")
     c.add_argument("--out", required=True, help="the report folder (report.json, report.html, PNGs)")

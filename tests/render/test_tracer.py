@@ -9,7 +9,7 @@ import pytest
 from usd_brdf.cli import EXIT_OK
 from usd_brdf.models import Lambert
 from usd_brdf.render.render import render_scene
-from usd_brdf.render.scene import load_scene
+from usd_brdf.render.scene import SceneError, load_scene
 from usd_brdf.render.tracer import RenderSettings, Tracer
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import write_table
@@ -57,6 +57,22 @@ def test_white_furnace_energy_conserving_table(capsys, tmp_path):
     assert inside.mean() > 0.2
     assert image[inside].mean() == pytest.approx(1.0, abs=0.01)
     assert image[~inside].mean() == pytest.approx(1.0, abs=2e-3)         # the dome (and edge pixels)
+
+
+def test_the_universal_render_context_renders_the_preview_fallback(capsys, tmp_path):
+    """``render_context="universal"`` ignores the measured shader: a renderer without usd_brdf
+    sees the published UsdPreviewSurface fit, here of a white Lambertian table (diffuse 1)."""
+    asset = _published(capsys, tmp_path, Lambert(albedo=1.0), "white")
+    path = scenes.sphere_in_dome(tmp_path / "scene.usda", intensity=1.0, material=str(asset))
+    scene = load_scene(path, render_context="universal")
+    assert [m.kind for m in scene.materials] == ["preview"]
+    assert load_scene(path).materials[0].kind == "measured"
+    with pytest.raises(SceneError, match="render context 'hydra'"):
+        load_scene(path, render_context="hydra")
+    settings = RenderSettings(32, 32, 16, seed=2)
+    image = _render(path, settings, render_context="universal")
+    inside = _sphere_mask(tmp_path, settings)
+    assert image[inside].mean() == pytest.approx(1.0, abs=0.03)
 
 
 def test_tabulated_lambertian_renders_like_the_analytic_one(capsys, tmp_path):

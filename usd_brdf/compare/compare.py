@@ -35,7 +35,7 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
             cg_colorspace: str | None = None, photo_colorspace: str | None = None, mask: str | None = None,
             rois: list[str] | None = None, exposure_match: str = "none", display: str | None = None,
             view: str | None = None, thresholds: str | None = None, ocio: str | None = None,
-            title: str | None = None) -> dict:
+            title: str | None = None, spatial: bool = True) -> dict:
     """Compare, write the report folder ``out_dir``, return the report (its verdict under ``"verdict"``)."""
     from .. import __version__
     from ..color.ocio import config_uri, display_to_xyz, display_view, get_config, luminance
@@ -81,7 +81,7 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
     clock.lap("display")
     f_map = flip_map(photo_disp, cg_disp)
     clock.lap("flip")
-    de_map = delta_e_2000_map(photo_xyz, cg_xyz)
+    de_map = delta_e_2000_map(photo_xyz, cg_xyz, spatial)
     clock.lap("de2000")
 
     region_reports, verdict = {}, "pass"
@@ -107,7 +107,8 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
         "exposure_match": exposure, "mask": str(mask) if mask else None,
         "regions": region_reports, "thresholds": limits,
         "metric_notes": {"flip": "flip-evaluator LDR, 67 ppd, on display-referred images; reference = photo",
-                         "de2000": "colour-science CIEDE2000 on display-referred CIE L*a*b* (D65)",
+                         "de2000": "colour-science CIEDE2000 on display-referred CIE L*a*b* (D65)"
+                                   + (", S-CIELAB filtered at 67 ppd" if spatial else ", per pixel"),
                          "luminance": "(mean Y_cg - mean Y_photo) / mean Y_photo, scene-linear"},
         "usd_brdf_version": __version__,
         "timings_s": clock.laps,

@@ -7,7 +7,10 @@
   2.8 s for 2048 x 1080.)
 * **CIEDE2000** (colour-science) between the display-referred images taken to CIE
   XYZ (D65, Y = 1 at display white) and CIE L*a*b*: the colour difference a person
-  sees on that display.
+  sees on that display. By default both images are first S-CIELAB filtered
+  (:mod:`.scielab`, at the same 67 pixels per degree as FLIP), so that pixel-level
+  noise a viewer cannot resolve does not count as colour error; ``spatial=False``
+  gives the plain per-pixel difference.
 * **Relative luminance error**: (mean Y_cg - mean Y_photo) / mean Y_photo over the
   region, on the scene-linear images (after any exposure match).
 """
@@ -17,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 D65 = np.array([0.3127, 0.3290])
+PPD = 67.0                       # pixels per degree of visual angle (FLIP's default viewing condition)
 
 
 def _flip_strip(reference: np.ndarray, test: np.ndarray) -> np.ndarray:
@@ -32,10 +36,16 @@ def flip_map(reference: np.ndarray, test: np.ndarray) -> np.ndarray:
     return _flip_strip(np.ascontiguousarray(reference, dtype=np.float32), np.ascontiguousarray(test, dtype=np.float32))
 
 
-def delta_e_2000_map(reference_xyz: np.ndarray, test_xyz: np.ndarray) -> np.ndarray:
-    """CIEDE2000 (H, W) between two CIE XYZ images (D65, Y = 1 at white)."""
+def delta_e_2000_map(reference_xyz: np.ndarray, test_xyz: np.ndarray, spatial: bool = True,
+                     ppd: float = PPD) -> np.ndarray:
+    """CIEDE2000 (H, W) between two CIE XYZ images (D65, Y = 1 at white); S-CIELAB filtered
+    at ``ppd`` first when ``spatial``."""
     import colour
 
+    if spatial:
+        from .scielab import scielab_filter
+
+        reference_xyz, test_xyz = scielab_filter(reference_xyz, ppd), scielab_filter(test_xyz, ppd)
     lab_ref = colour.XYZ_to_Lab(np.asarray(reference_xyz, np.float64), illuminant=D65)
     lab_test = colour.XYZ_to_Lab(np.asarray(test_xyz, np.float64), illuminant=D65)
     return delta_e_2000_lab(lab_ref, lab_test)

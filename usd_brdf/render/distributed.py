@@ -19,23 +19,24 @@ from .tracer import RenderSettings
 
 
 @lru_cache(maxsize=2)
-def _worker_tracer(scene_path: str, camera, overrides_key, ocio, working_space):
+def _worker_tracer(scene_path: str, camera, overrides_key, ocio, working_space, render_context):
     from .scene import load_scene
     from .tracer import Tracer
 
     overrides = dict(overrides_key) if overrides_key else None
-    return Tracer(load_scene(scene_path, camera=camera, overrides=overrides, ocio=ocio, working_space=working_space))
+    return Tracer(load_scene(scene_path, camera=camera, overrides=overrides, ocio=ocio, working_space=working_space,
+                             render_context=render_context))
 
 
-def _render_chunk(scene_path: str, camera, overrides_key, ocio, working_space, settings: RenderSettings, lo: int,
-                  hi: int):
-    tracer = _worker_tracer(scene_path, camera, overrides_key, ocio, working_space)
+def _render_chunk(scene_path: str, camera, overrides_key, ocio, working_space, render_context,
+                  settings: RenderSettings, lo: int, hi: int):
+    tracer = _worker_tracer(scene_path, camera, overrides_key, ocio, working_space, render_context)
     return tracer.render_samples(settings, lo, hi)
 
 
 def render_distributed(scene_path, settings: RenderSettings, camera=None, overrides=None, ocio=None,
                        scheduler: str | None = None, workers: int | None = None, progress_factory=None,
-                       working_space: str | None = None) -> np.ndarray:
+                       working_space: str | None = None, render_context: str = "usdBrdf") -> np.ndarray:
     from dask.distributed import Client, LocalCluster, as_completed
 
     overrides_key = tuple(sorted((str(k), v) for k, v in overrides.items())) if overrides else None
@@ -50,7 +51,7 @@ def render_distributed(scene_path, settings: RenderSettings, camera=None, overri
     try:
         ranges = chunks(settings.spp)
         futures = [client.submit(_render_chunk, str(scene_path), camera, overrides_key, ocio, working_space,
-                                 task_settings, lo, hi, pure=False) for lo, hi in ranges]
+                                 render_context, task_settings, lo, hi, pure=False) for lo, hi in ranges]
         bar = progress_factory(settings.width * settings.height * settings.spp) if progress_factory else None
         index = {f.key: k for k, f in enumerate(futures)}
         parts: list = [None] * len(futures)

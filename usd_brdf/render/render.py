@@ -31,6 +31,7 @@ class RenderResult:
     scene_digest: str
     aovs: dict = field(default_factory=dict)
     paths: int = 0
+    render_context: str = "usdBrdf"
 
 
 def chunks(spp: int, chunk_spp: int = CHUNK_SPP) -> list[tuple[int, int]]:
@@ -107,15 +108,44 @@ def aov_pass(tracer: Tracer, settings: RenderSettings, names: list[str], samples
     return out
 
 
+def coverage(tracer: Tracer, settings: RenderSettings, materials: list[str], samples: int = 16) -> np.ndarray:
+    """The fraction of each pixel's area (``samples`` jittered primary rays) whose first hit
+    is bound to one of ``materials`` (Material prim paths): an (H, W) matte in [0, 1]."""
+    from . import rng
+
+    unknown = sorted(set(materials) - {m.path for m in tracer.scene.materials})
+    if unknown:
+        from .scene import SceneError
+
+        raise SceneError(f"{tracer.scene.source}: no geometry bound to {', '.join(unknown)}")
+    wanted = np.array([m.path in materials for m in tracer.scene.materials])
+    w, h = settings.width, settings.height
+    pixels = np.repeat(np.arange(w * h), samples)
+    ids = pixels.astype(np.uint64) * np.uint64(samples) + np.tile(np.arange(samples), w * h).astype(np.uint64)
+    px = pixels % w + rng.uniform(settings.seed ^ 0xC0F, ids, 0)
+    py = pixels // w + rng.uniform(settings.seed ^ 0xC0F, ids, 1)
+    o, d, _ = tracer.scene.camera.rays(px, py, w, h)
+    _, prim, _, _ = tracer._intersect(o, d)
+    inside = np.zeros(len(o), bool)
+    hit = prim >= 0
+    inside[hit] = wanted[tracer.scene.material_ids[prim[hit]]]
+    return inside.reshape(h, w, samples).mean(axis=2)
+
+
 def render_file(scene_path: str | os.PathLike, settings: RenderSettings, camera: str | None = None,
                 overrides: dict | None = None, aovs: list[str] | None = None, ocio: str | None = None,
                 progress_factory=None, scheduler: str | None = None, workers: int | None = None,
-                working_space: str | None = None) -> RenderResult:
-    """Load, render (threads, or Dask when ``scheduler``/``workers`` asks for it) and return the image."""
+                working_space: str | None = None, render_context: str = "usdBrdf") -> RenderResult:
+    """Load, render (threads, or Dask when ``scheduler``/``workers`` asks for it) and return the image.
+
+    ``render_context`` is ``usdBrdf`` (measured shaders first) or ``universal`` (every
+    Material by its UsdPreviewSurface, as a renderer without usd_brdf sees it).
+    """
     from .scene import load_scene
 
     start = time.perf_counter()
-    scene = load_scene(scene_path, camera=camera, overrides=overrides, ocio=ocio, working_space=working_space)
+    scene = load_scene(scene_path, camera=camera, overrides=overrides, ocio=ocio, working_space=working_space,
+                       render_context=render_context)
     if scene.camera is None:
         from .scene import SceneError
 
@@ -126,7 +156,7 @@ def render_file(scene_path: str | os.PathLike, settings: RenderSettings, camera:
         from .distributed import render_distributed
 
         image = render_distributed(scene_path, settings, camera, overrides, ocio, scheduler, workers,
-                                   progress_factory, working_space)
+                                   progress_factory, working_space, render_context)
     else:
         bar = progress_factory(total_paths) if progress_factory else None
         image = render_scene(tracer, settings, bar.update if bar else None)
@@ -134,7 +164,8 @@ def render_file(scene_path: str | os.PathLike, settings: RenderSettings, camera:
             bar.close()
     extra = aov_pass(tracer, settings, aovs) if aovs else {}
     seconds = time.perf_counter() - start
-    return RenderResult(image, settings, seconds, scene.working_space, scene_digest(scene_path), extra, total_paths)
+    return RenderResult(image, settings, seconds, scene.working_space, scene_digest(scene_path), extra, total_paths,
+                        render_context)
 
 
 def metadata(result: RenderResult, scene_path, ocio: str | None) -> dict:
@@ -149,5 +180,6 @@ def metadata(result: RenderResult, scene_path, ocio: str | None) -> dict:
         "usdBrdf:renderTime": f"{result.seconds:.3f}",
         "usdBrdf:sceneDigest": result.scene_digest,
         "usdBrdf:scene": str(scene_path),
+        "usdBrdf:renderContext": result.render_context,
         "usdBrdf:render": asdict(result.settings),
     }

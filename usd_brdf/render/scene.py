@@ -13,8 +13,10 @@ lights and a camera, all in world space.
   RectLight; intensity, exposure, color and normalize as :mod:`.lights` describes.
 * Materials by render-context priority: the ``usdBrdf`` measured shader (its table,
   scale, tint and tangent rotation), else the universal UsdPreviewSurface, else a
-  grey 0.18 diffuse. ``overrides`` maps a Material's path to an analytic model from
-  :mod:`usd_brdf.models` (reference renders).
+  grey 0.18 diffuse. ``render_context="universal"`` skips the measured shader and
+  renders what a renderer without usd_brdf sees: every Material by its
+  UsdPreviewSurface fallback. ``overrides`` maps a Material's path to an analytic model
+  from :mod:`usd_brdf.models` (reference renders).
 
 Other prim types that would contribute to an image (curves, points, point
 instancers, other lights) are skipped with one warning per type.
@@ -38,6 +40,7 @@ from .lights import DistantLight, DomeLight, RectLight, SphereLight
 log = logging.getLogger(__name__)
 
 GREY = 0.18
+RENDER_CONTEXTS = ("usdBrdf", "universal")   # measured shader first, or UsdPreviewSurface only
 SKIPPED_TYPES = ("BasisCurves", "NurbsCurves", "Points", "PointInstancer", "NurbsPatch", "CylinderLight",
                  "DiskLight", "GeometryLight", "PortalLight", "Sphere", "Cube", "Cylinder", "Cone", "Capsule", "Plane")
 
@@ -56,6 +59,7 @@ class Material:
     kind: str = "preview"               # measured | preview | model | default
     emission: tuple[float, float, float] = (0.0, 0.0, 0.0)   # emitted radiance, W/(m^2 sr) (emissiveColor)
     texture: object = None              # a :class:`.texture.Texture` giving diffuseColor per hit, or None
+    path: str = ""                      # the bound USD Material's prim path ("" for no binding)
 
     def bsdf_at(self, st: np.ndarray) -> Bsdf:
         """The BSDF for hits at texture coordinates ``st`` (N, 2)."""
@@ -96,7 +100,8 @@ class Scene:
 
 
 def load_scene(path: str | os.PathLike, camera: str | None = None, overrides: dict | None = None,
-               time=None, working_space: str | None = None, ocio: str | None = None) -> Scene:
+               time=None, working_space: str | None = None, ocio: str | None = None,
+               render_context: str = "usdBrdf") -> Scene:
     """Open ``path`` (payloads loaded) and load it for rendering; see the module docstring.
 
     Every colour (dome textures, material colours, tables, models) is converted into
@@ -106,11 +111,12 @@ def load_scene(path: str | os.PathLike, camera: str | None = None, overrides: di
     from ..usd import open_stage
 
     stage = open_stage(path, None, SceneError)
-    return stage_to_scene(stage, camera, overrides, time, str(path), working_space, ocio)
+    return stage_to_scene(stage, camera, overrides, time, str(path), working_space, ocio, render_context)
 
 
 def stage_to_scene(stage, camera: str | None = None, overrides: dict | None = None, time=None,
-                   source: str = "", working_space: str | None = None, ocio: str | None = None) -> Scene:
+                   source: str = "", working_space: str | None = None, ocio: str | None = None,
+                   render_context: str = "usdBrdf") -> Scene:
     from pxr import Usd, UsdGeom, UsdLux
 
     from ..color.ocio import working_space as default_working
@@ -119,7 +125,9 @@ def stage_to_scene(stage, camera: str | None = None, overrides: dict | None = No
     working = working_space or default_working(ocio)
     xforms = UsdGeom.XformCache(time)
     colors = _ColorConverter(working, ocio)
-    loader = _MaterialLoader(overrides or {}, source, colors)
+    if render_context not in RENDER_CONTEXTS:
+        raise SceneError(f"render context {render_context!r}: expected one of {', '.join(RENDER_CONTEXTS)}")
+    loader = _MaterialLoader(overrides or {}, source, colors, measured=render_context == "usdBrdf")
     parts, lights, cameras, skipped = [], [], [], {}
     for prim in Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()):
         if prim.IsA(UsdGeom.Imageable):
@@ -267,8 +275,9 @@ def _uv_tangents(positions: np.ndarray, uvs: np.ndarray) -> np.ndarray:
 class _MaterialLoader:
     """One :class:`Material` per bound USD Material (tables read once per file)."""
 
-    def __init__(self, overrides: dict, source: str, colors: "_ColorConverter"):
+    def __init__(self, overrides: dict, source: str, colors: "_ColorConverter", measured: bool = True):
         self.overrides = {str(k): v for k, v in overrides.items()}
+        self.measured = measured          # False: the universal render context (UsdPreviewSurface only)
         self.source = source
         self.colors = colors
         self.materials: list[Material] = []
@@ -282,7 +291,7 @@ class _MaterialLoader:
         key = str(material.GetPath()) if material else ""
         if key not in self._index:
             self._index[key] = len(self.materials)
-            self.materials.append(self._build(material, key))
+            self.materials.append(replace(self._build(material, key), path=key))
         return self._index[key]
 
     def _build(self, material, key: str) -> Material:
@@ -294,7 +303,7 @@ class _MaterialLoader:
             return Material(bsdf, 0.0, f"{key} (model {getattr(model, 'name', 'model')})", "model")
         if not material:
             return Material(preview_bsdf(self.colors.preview(_grey())), 0.0, "default grey", "default")
-        inputs = measured_inputs(material)
+        inputs = measured_inputs(material) if self.measured else None
         if inputs is not None:
             return self._measured(inputs, key)
         preview = _preview_surface(material)

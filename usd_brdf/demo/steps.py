@@ -1,0 +1,346 @@
+"""The demo's stages as functions of one :class:`Context`, in :data:`STAGES` order.
+
+Frames and units are the project's (docs/conventions): BRDFs in 1/sr without the
+cosine, renders as scene-linear radiance in the OCIO working space (ACEScg), probes
+as UsdLux lat-long radiance (+Y up).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .pipeline import CLOTH_PRIM, MATERIAL, MATERIAL_PRIM, PRESET, DemoError, DemoSettings, Runner, simulator
+
+# The photographer shoots the ball looking along -Z (from the shot camera's side) and
+# along +X; each view's blind spot (straight behind the ball) is seen by the other.
+BALL_VIEWS = ((0.0, 0.0, -1.0), (1.0, 0.0, 0.0))
+MATTE_EROSION_PX = 2                # the approval region stays this far inside the cloth's silhouette
+
+
+@dataclass
+class Context:
+    work: Path
+    assets: Path
+    settings: DemoSettings
+    run: Runner
+    artefacts: dict = field(default_factory=dict)
+    values: dict = field(default_factory=dict)
+
+    def path(self, *parts: str) -> Path:
+        p = self.work.joinpath(*parts)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        return p
+
+    def keep(self, group: str, label: str, path: Path) -> None:
+        self.artefacts.setdefault(group, []).append({"label": label, "path": self.run.rel(path)})
+
+
+# --- measurement ---------------------------------------------------------------------
+
+
+def acquire(ctx: Context) -> None:
+    preset = ctx.assets / "materials" / f"{PRESET}.toml"
+    plan = ctx.assets / "plans" / f"{ctx.settings.plan}.toml"
+    with ctx.run.stage("acquire", f"usd-brdf device simulate --preset {preset} --listen 127.0.0.1:0 &") as st:
+        with simulator(preset) as (url, pid):
+            ctx.run.cli(st, "acquire", "--device", url, "--plan", plan, "--out", ctx.path("scan"),
+                        "--sample", "silk lining (costume sample)", "--operator", "usd-brdf demo")
+        st.summary = f"simulator pid {pid} at {url}; " + st.summary
+        st.outputs = ["scan/raw.npz", "scan/journal.jsonl"]
+    ctx.keep("measurement", "raw samples (RawSamples .npz)", ctx.path("scan", "raw.npz"))
+
+
+def clean(ctx: Context) -> None:
+    with ctx.run.stage("clean") as st:
+        ctx.run.cli(st, "clean", ctx.path("scan", "raw.npz"), "--out", ctx.path("scan", "clean.npz"))
+        st.outputs = ["scan/clean.npz", "scan/clean.edits.json"]
+    ctx.keep("measurement", "cleaned samples", ctx.path("scan", "clean.npz"))
+    ctx.keep("measurement", "edit list (outliers flagged)", ctx.path("scan", "clean.edits.json"))
+
+
+def resample(ctx: Context) -> None:
+    table = ctx.path("scan", f"{MATERIAL}.exr")
+    with ctx.run.stage("resample (NURBS)") as st:
+        ctx.run.cli(st, "resample", ctx.path("scan", "clean.npz"), "--grid", ctx.settings.grid, "--out", table)
+        st.outputs = [ctx.run.rel(table)]
+    ctx.keep("table", "resampled table (EXR table layout)", table)
+
+
+def figures(ctx: Context) -> None:
+    clean_npz, table = ctx.path("scan", "clean.npz"), ctx.path("scan", f"{MATERIAL}.exr")
+    with ctx.run.stage("figures and views") as st:
+        for kind, extra in (("runs", ()), ("polar", ()), ("coverage", ()), ("compare", ("--table", table))):
+            out = ctx.path("figures", f"raw_{kind}.png")
+            ctx.run.cli(st, "plot", clean_npz, "--kind", kind, "--incident", "50,0", "--out", out, *extra)
+            ctx.keep("figures", f"raw samples: {kind}" + (" (with the table)" if extra else ""), out)
+        lobe = ctx.path("figures", "table_lobe.png")
+        ctx.run.cli(st, "plot", table, "--kind", "lobe", "--incident", "50,0", "--out", lobe)
+        ctx.keep("figures", "table: lobe at 50,0", lobe)
+        for what, src in (("raw", clean_npz), ("table", table)):
+            out = ctx.path("views", f"{what}_view.html")
+            ctx.run.cli(st, "view", src, "--out", out)
+            ctx.keep("views", f"interactive {what} view", out)
+        st.summary = "5 figures, 2 interactive views"
+
+
+# --- assets ------------------------------------------------------------------------
+
+
+def publish(ctx: Context) -> None:
+    with ctx.run.stage("publish") as st:
+        ctx.run.cli(st, "publish", ctx.path("scan", f"{MATERIAL}.exr"), "--name", MATERIAL, "--out",
+                    ctx.path("assets", "x").parent)
+        asset = ctx.path("assets", MATERIAL, f"{MATERIAL}.usda")
+        published = st.summary
+        rc, _ = ctx.run.cli(st, "validate", asset, ok=(0, 1))
+        st.summary = f"{published}; validate: {'clean' if rc == 0 else 'warnings'}"
+        st.outputs = [ctx.run.rel(asset)]
+    ctx.keep("usd", "material asset (MeasuredBrdfAPI, versioned)", asset)
+
+
+def bind(ctx: Context) -> None:
+    shot = ctx.assets / "shot" / "shot.usda"
+    bound = ctx.path("shot", "shot_silk.usda")
+    with ctx.run.stage("bind") as st:
+        ctx.run.cli(st, "bind", "--shot", shot, "--material", ctx.path("assets", MATERIAL, f"{MATERIAL}.usda"),
+                    "--prim", CLOTH_PRIM, "--out", bound)
+        st.outputs = [ctx.run.rel(bound)]
+    ctx.keep("usd", "shot with the silk bound to the cloth", bound)
+
+
+# --- the set's light ---------------------------------------------------------------
+
+
+def _bracket(ctx: Context, truth: np.ndarray, ball, name: str, seed: int) -> tuple[list[Path], Path]:
+    """The photographer's bracket of one mirror-ball view: 8-bit PNGs and their times file."""
+    import OpenImageIO as oiio
+
+    from ..imageio import write_image
+    from ..lighting.mirrorball import render_ball
+    from .photography import shoot_bracket
+
+    frames, times = shoot_bracket(render_ball(truth, ball, ctx.settings.ball_px).astype(np.float64), seed=seed)
+    names = []
+    for k, frame in enumerate(frames):
+        path = ctx.path("set", name, f"ball_{k:02d}.png")
+        write_image(path, frame, oiio.UINT8)
+        names.append(path)
+    times_file = ctx.path("set", name, "times.txt")
+    times_file.write_text("".join(f"{p.name} {t:.10g}\n" for p, t in zip(names, times)))
+    return names, times_file
+
+
+def probe(ctx: Context) -> None:
+    """Bracketed photographs of a mirror ball from two directions 90 degrees apart (each
+    fills the other's blind spot), synthesised from the shipped probe; merged, unwrapped
+    and scaled to the gaffer's incident-light meter reading."""
+    import OpenImageIO as oiio
+
+    from ..imageio import write_image
+    from ..lighting.meter import LUMA_REC709, illuminance, scale_to_reading
+    from ..lighting.mirrorball import Ball
+    from ..render.scene import read_latlong
+
+    original = ctx.assets / "hdri" / "courtyard.exr"
+    size = ctx.settings.ball_px
+    with ctx.run.stage("light probe") as st:
+        truth = read_latlong(str(original)).astype(np.float64)
+        balls, merged, notes = [], [], []
+        for k, view in enumerate(BALL_VIEWS):
+            ball = Ball((size / 2.0, size / 2.0), size / 2.0 - 12.0, view)
+            names, times_file = _bracket(ctx, truth, ball, f"bracket_{'ab'[k]}", seed=k)
+            hdr = ctx.path("set", f"ball_{'ab'[k]}.exr")
+            ctx.run.cli(st, "probe", "merge", *names, "--times", times_file, "--out", hdr,
+                        "--figures", ctx.path("set", f"figures_{'ab'[k]}", "x").parent)
+            balls.append((ball, names))
+            merged.append(hdr)
+            notes.append(st.summary.split(": ", 1)[-1])
+        st.command = (f"(the set photographer: a {size} px mirror ball from {len(BALL_VIEWS)} directions, "
+                      f"{len(balls[0][1])} 8-bit frames each over 20 stops, unknown response)\n" + st.command)
+        (a, _), (b, _) = balls
+        unwrapped = ctx.path("set", "probe_unwrapped.exr")
+        ctx.run.cli(st, "probe", "unwrap", merged[0], "--center", f"{a.center[0]:g},{a.center[1]:g}", "--radius",
+                    f"{a.radius:g}", "--view-dir", _csv(a.view_dir), "--second", merged[1], "--second-center",
+                    f"{b.center[0]:g},{b.center[1]:g}", "--second-radius", f"{b.radius:g}", "--second-view-dir",
+                    _csv(b.view_dir), "--width", ctx.settings.probe_width, "--out", unwrapped,
+                    "--figure", ctx.path("set", "probe.png"))
+        unwrap_note = st.summary.split(": ", 1)[-1]
+        reading = float(illuminance(truth) @ LUMA_REC709)          # the meter at the subject, dome up
+        scaled, scale = scale_to_reading(read_latlong(str(unwrapped)), reading)
+        probe_exr = ctx.path("set", "probe.exr")
+        write_image(probe_exr, scaled.astype(np.float32), oiio.FLOAT, ("R", "G", "B"), {
+            "compression": "zip", "usdBrdf:colorSpace": "Linear Rec.709 (sRGB)",
+            "oiio:ColorSpace": "Linear Rec.709 (sRGB)",
+            "usdBrdf:meter": {"illuminance_up": reading, "scale": scale, "source": unwrapped.name}})
+        st.command += (f"\n(the gaffer's incident-light meter, dome up: E = {reading:.4g}; "
+                       f"the probe scaled x{scale:.4g} to it)")
+        st.summary = f"{notes[0]}; {unwrap_note}; meter E_up {reading:.4g}"
+        st.outputs = ["set/bracket_a/", "set/bracket_b/", "set/ball_a.exr", "set/ball_b.exr", "set/probe.exr"]
+    names = balls[0][1]
+    ctx.keep("lighting", "bracket frame (longest exposure)", names[0])
+    ctx.keep("lighting", "bracket frame (middle)", names[len(names) // 2])
+    ctx.keep("lighting", "second view (middle)", balls[1][1][len(names) // 2])
+    ctx.keep("lighting", "recovered response", ctx.path("set", "figures_a", "response.png"))
+    ctx.keep("lighting", "merged exposures", ctx.path("set", "figures_a", "exposures.png"))
+    ctx.keep("lighting", "reconstructed probe (filled directions outlined)", ctx.path("set", "probe.png"))
+    ctx.keep("lighting", "reconstructed probe (EXR)", probe_exr)
+
+
+def _csv(v) -> str:
+    return ",".join(f"{x:g}" for x in v)
+
+
+def relight(ctx: Context) -> None:
+    """The bound shot with its dome's texture replaced by the reconstructed probe."""
+    from pxr import Sdf
+
+    lit = ctx.path("shot", "shot_silk_set_probe.usda")
+    with ctx.run.stage("relight the shot") as st:
+        layer = Sdf.Layer.CreateAnonymous(".usda")
+        layer.subLayerPaths.append("./shot_silk.usda")
+        dome = Sdf.CreatePrimInLayer(layer, "/Shot/Lights/Dome")
+        dome.specifier = Sdf.SpecifierOver
+        for parent in (dome.nameParent, dome.nameParent.nameParent):
+            parent.specifier = Sdf.SpecifierOver
+        attr = Sdf.AttributeSpec(dome, "inputs:texture:file", Sdf.ValueTypeNames.Asset)
+        attr.default = Sdf.AssetPath("../set/probe.exr")
+        layer.defaultPrim = "Shot"
+        from ..atomic import write_bytes_atomic
+
+        write_bytes_atomic(lit, layer.ExportToString().encode())
+        st.command = "(an override layer: /Shot/Lights/Dome inputs:texture:file = ../set/probe.exr)"
+        st.summary = f"wrote {ctx.run.rel(lit)}"
+        st.outputs = [ctx.run.rel(lit)]
+    ctx.keep("usd", "shot lit by the reconstructed probe", lit)
+
+
+# --- renders -----------------------------------------------------------------------
+
+
+def _render(ctx: Context, st, scene: Path, name: str, spp: int, *extra) -> Path:
+    out = ctx.path("renders", f"{name}.exr")
+    res = str(ctx.settings.res)
+    ctx.run.cli(st, "render", scene, "--out", out, "--res", res, res, "--spp", spp, "--seed",
+                {"measured": 1, "plastic": 2, "truth": 3}[name], "--display", ctx.path("renders", f"{name}.png"),
+                *extra)
+    return out
+
+
+def render_measured(ctx: Context) -> None:
+    with ctx.run.stage("render: measured") as st:
+        _render(ctx, st, ctx.path("shot", "shot_silk_set_probe.usda"), "measured", ctx.settings.spp)
+        st.outputs = ["renders/measured.exr"]
+    ctx.keep("renders", "measured table, reconstructed probe", ctx.path("renders", "measured.png"))
+
+
+def render_plastic(ctx: Context) -> None:
+    with ctx.run.stage("render: UsdPreviewSurface fallback") as st:
+        _render(ctx, st, ctx.path("shot", "shot_silk_set_probe.usda"), "plastic", ctx.settings.spp,
+                "--render-context", "universal")
+        st.outputs = ["renders/plastic.exr"]
+    ctx.keep("renders", "UsdPreviewSurface fallback, reconstructed probe", ctx.path("renders", "plastic.png"))
+
+
+def photograph(ctx: Context) -> None:
+    """The reference photograph: the ground-truth fabric under the original probe, through the camera."""
+    import OpenImageIO as oiio
+
+    from ..imageio import read_rgb, write_image
+    from ..render.render import coverage
+    from ..render.scene import load_scene
+    from ..render.tracer import RenderSettings, Tracer
+    from .photography import PLATE_COLORSPACE, exposure_for
+    from .photography import photograph as shoot
+
+    with ctx.run.stage("photograph") as st:
+        scene = ctx.path("shot", "shot_silk.usda")
+        truth = _render(ctx, st, scene, "truth", ctx.settings.photo_spp, "--model", f"{MATERIAL_PRIM}={PRESET}")
+        radiance, spec = read_rgb(truth, "ground-truth render", DemoError)
+        res = ctx.settings.res
+        matte = coverage(Tracer(load_scene(scene)), RenderSettings(res, res, 1, seed=5), [MATERIAL_PRIM])
+        from scipy.ndimage import binary_erosion
+
+        mask = binary_erosion(matte > 0.999, iterations=MATTE_EROSION_PX)   # no silhouette pixels
+        mask_png = ctx.path("renders", "cloth_mask.png")
+        write_image(mask_png, (mask * 255).astype(np.uint8), oiio.UINT8)
+        exposure = exposure_for(radiance, mask)
+        working = spec.get_string_attribute("usdBrdf:colorSpace")
+        plate = ctx.path("renders", "plate.png")
+        write_image(plate, shoot(radiance, working, exposure, seed=11), oiio.UINT8, None,
+                    {"oiio:ColorSpace": PLATE_COLORSPACE, "usdBrdf:colorSpace": PLATE_COLORSPACE,
+                     "Software": "usd_brdf demo camera model",
+                     "usdBrdf:camera": {"exposure": exposure, "full_well_e": 40000, "read_noise_e": 3}})
+        ctx.values["exposure"] = exposure
+        st.command += ("\n(the camera: exposure x{:.4g}, shot + read noise, 8-bit {} PNG; "
+                       "the cloth matte from primary rays)").format(exposure, PLATE_COLORSPACE)
+        st.summary = (f"plate {res}x{res} 8-bit, {PLATE_COLORSPACE}, exposure x{exposure:.4g} "
+                      f"({np.log2(exposure):+.2f} stops); cloth {mask.mean():.0%} of the frame")
+        st.outputs = ["renders/plate.png", "renders/cloth_mask.png"]
+    ctx.keep("renders", "the photograph (plate, 8-bit sRGB)", plate)
+    ctx.keep("renders", "cloth matte (the approval region)", mask_png)
+
+
+# --- approval ----------------------------------------------------------------------
+
+
+def _compare(ctx: Context, name: str, title: str) -> dict:
+    import json
+
+    from .photography import PLATE_COLORSPACE
+
+    out = ctx.path("approval", name, "x").parent
+    with ctx.run.stage(f"compare: {name}") as st:
+        ctx.run.cli(st, "compare", "--cg", ctx.path("renders", f"{name}.exr"), "--photo",
+                    ctx.path("renders", "plate.png"), "--photo-colorspace", PLATE_COLORSPACE, "--mask",
+                    ctx.path("renders", "cloth_mask.png"), "--exposure-match", "frame", "--out", out, ok=(0, 1, 2))
+        report = json.loads((out / "report.json").read_text())
+        m = report["regions"]["frame"]["metrics"]
+        st.summary = (f"{report['verdict'].upper()}: FLIP mean {m['flip_mean']:.4f}, dE00 mean "
+                      f"{m['de2000_mean']:.3f}, luminance {m['luminance']:+.2%}, exposure match "
+                      f"{report['exposure_match']['stops']:+.3f} stops")
+        st.outputs = [f"approval/{name}/report.html"]
+    ctx.keep("approval", title, out / "report.html")
+    ctx.values[name] = report
+    return report
+
+
+def compare_measured(ctx: Context) -> None:
+    _compare(ctx, "measured", "measured vs photograph")
+
+
+def compare_plastic(ctx: Context) -> None:
+    _compare(ctx, "plastic", "UsdPreviewSurface fallback vs photograph")
+
+
+def side_by_side(ctx: Context) -> None:
+    from .figure import side_by_side as draw
+
+    out = ctx.path("side_by_side.png")
+    with ctx.run.stage("side-by-side") as st:
+        draw(out, ctx.path("renders", "plate.png"), ctx.path("approval", "measured", "cg.png"),
+             ctx.path("approval", "plastic", "cg.png"), ctx.values["measured"], ctx.values["plastic"])
+        st.command = "(photograph | measured | UsdPreviewSurface, through the report's display/view)"
+        st.summary = f"wrote {ctx.run.rel(out)}"
+        st.outputs = ["side_by_side.png"]
+    ctx.keep("approval", "side by side", out)
+
+
+STAGES = (acquire, clean, resample, figures, publish, bind, probe, relight, render_measured, render_plastic,
+          photograph, compare_measured, compare_plastic, side_by_side)
+
+RATIO_REQUIRED = 2.0
+
+
+def the_point(ctx: Context) -> dict:
+    """Does the measured material pass, with FLIP and CIEDE2000 at least 2x below the fallback's?"""
+    m = ctx.values["measured"]["regions"]["frame"]["metrics"]
+    p = ctx.values["plastic"]["regions"]["frame"]["metrics"]
+    ratios = {k: p[k] / max(m[k], 1e-12) for k in ("flip_mean", "de2000_mean")}
+    holds = ctx.values["measured"]["verdict"] == "pass" and all(r >= RATIO_REQUIRED for r in ratios.values())
+    return {"holds": bool(holds), "required_ratio": RATIO_REQUIRED,
+            "measured": {"verdict": ctx.values["measured"]["verdict"], **m},
+            "plastic": {"verdict": ctx.values["plastic"]["verdict"], **p},
+            "ratios": ratios, "plate_exposure": ctx.values.get("exposure")}
