@@ -103,3 +103,19 @@ def test_a_seed_gives_one_image_whatever_the_threads(tmp_path):
     assert np.array_equal(one, two)
     other = _render(path, RenderSettings(24, 24, 8, seed=6, threads=2))
     assert not np.array_equal(one, other)
+
+
+def test_a_coverage_matte_covers_the_geometry_bound_to_a_material(capsys, tmp_path):
+    from usd_brdf.render.render import coverage
+
+    asset = _published(capsys, tmp_path, Lambert(albedo=0.5), "grey")
+    path = scenes.sphere_in_dome(tmp_path / "scene.usda", intensity=1.0, material=str(asset))
+    settings = RenderSettings(40, 40, 1, seed=1)
+    tracer = Tracer(load_scene(path))
+    [material] = [m.path for m in tracer.scene.materials]
+    matte = coverage(tracer, settings, [material])
+    inside = _sphere_mask(tmp_path, settings)
+    assert ((matte > 0.5) == inside).mean() > 0.98                 # only silhouette pixels may differ
+    assert 0.0 < matte[(matte > 0) & (matte < 1)].size < 0.2 * matte.size
+    with pytest.raises(SceneError, match="no geometry bound to /World/Looks/Nothing"):
+        coverage(tracer, settings, ["/World/Looks/Nothing"])

@@ -81,7 +81,8 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
     clock.lap("display")
     f_map = flip_map(photo_disp, cg_disp)
     clock.lap("flip")
-    de_map = delta_e_2000_map(photo_xyz, cg_xyz, spatial)
+    union = np.logical_or.reduce([r.mask for r in regions])      # the mask; the filter stays inside it
+    de_map = delta_e_2000_map(photo_xyz, cg_xyz, spatial, mask=None if union.all() else union)
     clock.lap("de2000")
 
     region_reports, verdict = {}, "pass"
@@ -108,7 +109,7 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
         "regions": region_reports, "thresholds": limits,
         "metric_notes": {"flip": "flip-evaluator LDR, 67 ppd, on display-referred images; reference = photo",
                          "de2000": "colour-science CIEDE2000 on display-referred CIE L*a*b* (D65)"
-                                   + (", S-CIELAB filtered at 67 ppd" if spatial else ", per pixel"),
+                                   + (", S-CIELAB filtered at 67 ppd (within the mask)" if spatial else ", per pixel"),
                          "luminance": "(mean Y_cg - mean Y_photo) / mean Y_photo, scene-linear"},
         "usd_brdf_version": __version__,
         "timings_s": clock.laps,

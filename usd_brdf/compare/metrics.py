@@ -37,15 +37,16 @@ def flip_map(reference: np.ndarray, test: np.ndarray) -> np.ndarray:
 
 
 def delta_e_2000_map(reference_xyz: np.ndarray, test_xyz: np.ndarray, spatial: bool = True,
-                     ppd: float = PPD) -> np.ndarray:
+                     ppd: float = PPD, mask: np.ndarray | None = None) -> np.ndarray:
     """CIEDE2000 (H, W) between two CIE XYZ images (D65, Y = 1 at white); S-CIELAB filtered
-    at ``ppd`` first when ``spatial``."""
+    at ``ppd`` first when ``spatial``, within ``mask`` when given (outside it the map is
+    not meaningful)."""
     import colour
 
     if spatial:
         from .scielab import scielab_filter
 
-        reference_xyz, test_xyz = scielab_filter(reference_xyz, ppd), scielab_filter(test_xyz, ppd)
+        reference_xyz, test_xyz = scielab_filter(reference_xyz, ppd, mask), scielab_filter(test_xyz, ppd, mask)
     lab_ref = colour.XYZ_to_Lab(np.asarray(reference_xyz, np.float64), illuminant=D65)
     lab_test = colour.XYZ_to_Lab(np.asarray(test_xyz, np.float64), illuminant=D65)
     return delta_e_2000_lab(lab_ref, lab_test)

@@ -11,6 +11,11 @@ angle, then returns to CIE XYZ for an ordinary L*a*b* difference. The angular sc
 is set by the pixels per degree, as FLIP's is (67 ppd: a 0.7 m view of a 4K 24-inch
 monitor).
 
+With a mask (the region under approval), the filter is a normalised convolution
+(Knutsson & Westin 1993): each Gaussian averages only the pixels inside the mask,
+so what lies outside (a background the plate clipped, say) does not bleed into the
+region's colour differences.
+
 The parameters are those of the reference implementation (scielab 1.2, weights
 normalised to sum to one; "halfwidths" are full widths at half maximum, in degrees;
 kernels are limited to one degree of visual angle, odd sample counts).
@@ -46,18 +51,29 @@ def channel_kernels(ppd: float) -> list[list[tuple[np.ndarray, float]]]:
             for gaussians in CHANNEL_GAUSSIANS]
 
 
-def scielab_filter(xyz: np.ndarray, ppd: float) -> np.ndarray:
-    """The S-CIELAB spatially filtered version of an (H, W, 3) CIE XYZ image, still in XYZ.
-
-    A flat field is unchanged (every kernel has unit sum); borders reflect.
-    """
+def _blur(plane: np.ndarray, kernel: np.ndarray) -> np.ndarray:
     from scipy.ndimage import convolve1d
 
+    return convolve1d(convolve1d(plane, kernel, axis=0, mode="reflect"), kernel, axis=1, mode="reflect")
+
+
+def scielab_filter(xyz: np.ndarray, ppd: float, mask: np.ndarray | None = None) -> np.ndarray:
+    """The S-CIELAB spatially filtered version of an (H, W, 3) CIE XYZ image, still in XYZ.
+
+    A flat field is unchanged (every kernel has unit sum); borders reflect. With an
+    (H, W) boolean ``mask``, only pixels inside it contribute (normalised
+    convolution); values outside the mask are then meaningless.
+    """
     xyz = np.asarray(xyz, dtype=np.float64)
     opponent = xyz @ XYZ_TO_OPPONENT.T
-    filtered = np.empty_like(opponent)
+    weight_map = None if mask is None else np.asarray(mask, dtype=np.float64)
+    filtered = np.zeros_like(opponent)
     for c, kernels in enumerate(channel_kernels(ppd)):
         plane = opponent[..., c]
-        filtered[..., c] = sum(weight * convolve1d(convolve1d(plane, k, axis=0, mode="reflect"), k, axis=1,
-                                                   mode="reflect") for k, weight in kernels)
+        for kernel, weight in kernels:
+            if weight_map is None:
+                filtered[..., c] += weight * _blur(plane, kernel)
+            else:
+                support = _blur(weight_map, kernel)
+                filtered[..., c] += weight * _blur(plane * weight_map, kernel) / np.maximum(support, 1e-12)
     return filtered @ np.linalg.inv(XYZ_TO_OPPONENT).T

@@ -40,8 +40,13 @@ class Sensor:
 
 
 def response(x: np.ndarray) -> np.ndarray:
-    """The camera's tone curve for the bracket frames: linear [0, 1] -> code [0, 1], f(1) = 1."""
-    u = np.clip(x, 0.0, 1.0) ** 0.45
+    """The camera's tone curve for the bracket frames: linear [0, 1] -> code [0, 1], f(1) = 1.
+
+    The Rec.709 OETF (a linear toe, so read noise in the blacks stays small) followed
+    by a shoulder that compresses the highlights.
+    """
+    x = np.clip(x, 0.0, 1.0)
+    u = np.where(x < 0.018, 4.5 * x, 1.099 * np.power(x, 0.45) - 0.099)
     return 1.1 * u / (0.1 + u)
 
 

@@ -49,8 +49,8 @@ class DemoSettings:
 
 
 FULL = DemoSettings("standard", "theta_i=0:75:5,phi_i=0:360:15,theta_o=0:85:2.5,phi_o=0:360:5",
-                    256, 512, 1024, 1536, 1024)
-QUICK = DemoSettings("demo_quick", FULL.grid, 160, 384, 384, 1024, 1024)
+                    256, 512, 512, 1536, 1024)
+QUICK = DemoSettings("demo_quick", FULL.grid, 160, 384, 384, 1024, 512)
 
 
 @dataclass
@@ -116,15 +116,24 @@ class Runner:
 
 
 @contextlib.contextmanager
-def simulator(preset: Path):
-    """The reflectometer simulator as a separate process on a loopback port; yields its URL."""
-    proc = subprocess.Popen([sys.executable, "-m", "usd_brdf.cli", "device", "simulate", "--preset", str(preset),
-                             "--listen", "127.0.0.1:0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def simulator(preset: Path, log: Path, timeout: float = 30.0):
+    """The reflectometer simulator as a separate process on a loopback port; yields its URL.
+
+    Its output goes to ``log`` (a pipe nobody reads would fill and stall it); the URL
+    is the first line it writes.
+    """
+    with open(log, "w", encoding="utf-8") as sink:
+        proc = subprocess.Popen([sys.executable, "-m", "usd_brdf.cli", "device", "simulate", "--preset",
+                                 str(preset), "--listen", "127.0.0.1:0"], stdout=sink, stderr=subprocess.STDOUT,
+                                text=True)
     try:
-        url = proc.stdout.readline().strip()
-        if not url.startswith("socket://"):
-            proc.kill()
-            raise DemoError(f"the device simulator did not start: {proc.stderr.read().strip() or url}")
+        deadline = time.monotonic() + timeout
+        url = ""
+        while not url.startswith("socket://"):
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise DemoError(f"the device simulator did not start: {log.read_text().strip() or 'no output'}")
+            time.sleep(0.05)
+            url = (log.read_text().splitlines() or [""])[0].strip()
         yield url, proc.pid
     finally:
         proc.terminate()
@@ -133,8 +142,6 @@ def simulator(preset: Path):
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
-        proc.stdout.close()
-        proc.stderr.close()
 
 
 def run_demo(out_dir: str | os.PathLike, quick: bool = False, assets: str | os.PathLike | None = None,

@@ -45,7 +45,7 @@ def acquire(ctx: Context) -> None:
     preset = ctx.assets / "materials" / f"{PRESET}.toml"
     plan = ctx.assets / "plans" / f"{ctx.settings.plan}.toml"
     with ctx.run.stage("acquire", f"usd-brdf device simulate --preset {preset} --listen 127.0.0.1:0 &") as st:
-        with simulator(preset) as (url, pid):
+        with simulator(preset, ctx.path("scan", "simulator.log")) as (url, pid):
             ctx.run.cli(st, "acquire", "--device", url, "--plan", plan, "--out", ctx.path("scan"),
                         "--sample", "silk lining (costume sample)", "--operator", "usd-brdf demo")
         st.summary = f"simulator pid {pid} at {url}; " + st.summary
@@ -74,11 +74,11 @@ def figures(ctx: Context) -> None:
     with ctx.run.stage("figures and views") as st:
         for kind, extra in (("runs", ()), ("polar", ()), ("coverage", ()), ("compare", ("--table", table))):
             out = ctx.path("figures", f"raw_{kind}.png")
-            ctx.run.cli(st, "plot", clean_npz, "--kind", kind, "--incident", "50,0", "--out", out, *extra)
+            ctx.run.cli(st, "plot", clean_npz, "--kind", kind, "--incident", "45,0", "--out", out, *extra)
             ctx.keep("figures", f"raw samples: {kind}" + (" (with the table)" if extra else ""), out)
         lobe = ctx.path("figures", "table_lobe.png")
-        ctx.run.cli(st, "plot", table, "--kind", "lobe", "--incident", "50,0", "--out", lobe)
-        ctx.keep("figures", "table: lobe at 50,0", lobe)
+        ctx.run.cli(st, "plot", table, "--kind", "lobe", "--incident", "45,0", "--out", lobe)
+        ctx.keep("figures", "table: lobe at 45,0", lobe)
         for what, src in (("raw", clean_npz), ("table", table)):
             out = ctx.path("views", f"{what}_view.html")
             ctx.run.cli(st, "view", src, "--out", out)
