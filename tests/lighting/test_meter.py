@@ -30,6 +30,17 @@ def test_the_probe_is_scaled_to_the_reading():
     np.testing.assert_allclose(scaled, probe * scale, rtol=1e-6)
 
 
+def test_a_colour_meter_reading_also_white_balances_the_probe():
+    rng = np.random.default_rng(2)
+    truth = rng.uniform(0.1, 3.0, (128, 256, 3)).astype(np.float32)
+    tinted = truth * np.array([0.9, 1.1, 1.3], np.float32) * 7.0          # a response recovered with a cast
+    scaled, scale = scale_to_reading(tinted, illuminance(truth))
+    np.testing.assert_allclose(scaled, truth, rtol=1e-5)
+    np.testing.assert_allclose(scale, 1.0 / (7.0 * np.array([0.9, 1.1, 1.3])), rtol=1e-5)
+    with pytest.raises(LightingError, match="3 channel irradiances"):
+        scale_to_reading(tinted, [1.0, 2.0])
+
+
 def test_a_black_sky_cannot_be_scaled():
     with pytest.raises(LightingError, match="no light"):
         scale_to_reading(np.zeros((64, 128, 3), np.float32), 1.0)

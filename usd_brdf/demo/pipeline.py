@@ -48,9 +48,9 @@ class DemoSettings:
     probe_width: int              # the reconstructed lat-long probe's width
 
 
-FULL = DemoSettings("standard", "theta_i=0:75:5,phi_i=0:360:15,theta_o=0:85:2.5,phi_o=0:360:5",
-                    256, 512, 512, 1536, 1024)
-QUICK = DemoSettings("demo_quick", FULL.grid, 160, 384, 384, 1024, 512)
+FULL = DemoSettings("standard", "theta_i=0:75:5,phi_i=0:360:7.5,theta_o=0:85:2.5,phi_o=0:360:5",
+                    256, 512, 1024, 1536, 1024)
+QUICK = DemoSettings("demo_quick", FULL.grid, 128, 512, 1024, 1024, 512)
 
 
 @dataclass
@@ -84,6 +84,11 @@ class Runner:
     def rel(self, path: Path | str) -> str:
         return os.path.relpath(path, self.work)
 
+    def shown(self, argv) -> str:
+        """The command line as a user would type it, paths inside the demo folder relative."""
+        return "usd-brdf " + " ".join(self.rel(a) if Path(a).is_absolute() and str(a).startswith(str(self.work))
+                                      else str(a) for a in map(str, argv))
+
     @contextlib.contextmanager
     def stage(self, name: str, command: str = ""):
         record = Stage(name, command)
@@ -99,8 +104,7 @@ class Runner:
         from ..cli import main
 
         argv = [str(a) for a in argv]
-        shown = "usd-brdf " + " ".join(self.rel(a) if Path(a).is_absolute() and str(a).startswith(str(self.work))
-                                       else a for a in argv)
+        shown = self.shown(argv)
         record.command = (record.command + "\n" if record.command else "") + shown
         out, err = io.StringIO(), io.StringIO()
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
@@ -169,8 +173,9 @@ def _stages(work: Path, assets: Path, s: DemoSettings, quick: bool, echo) -> dic
     start = time.perf_counter()
     run = Runner(work, len(steps.STAGES), echo)
     ctx = steps.Context(work, assets, s, run)
-    for step in steps.STAGES:
-        step(ctx)
+    with ctx.cleanup:                       # background processes end with the demo, whatever happens
+        for step in steps.STAGES:
+            step(ctx)
     point = steps.the_point(ctx)
     summary = {
         "mode": "quick" if quick else "full", "settings": asdict(s), "assets": str(assets),

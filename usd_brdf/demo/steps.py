@@ -7,6 +7,10 @@ as UsdLux lat-long radiance (+Y up).
 
 from __future__ import annotations
 
+import contextlib
+import subprocess
+import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +32,7 @@ class Context:
     run: Runner
     artefacts: dict = field(default_factory=dict)
     values: dict = field(default_factory=dict)
+    cleanup: contextlib.ExitStack = field(default_factory=contextlib.ExitStack)
 
     def path(self, *parts: str) -> Path:
         p = self.work.joinpath(*parts)
@@ -41,16 +46,57 @@ class Context:
 # --- measurement ---------------------------------------------------------------------
 
 
-def acquire(ctx: Context) -> None:
+def acquire_start(ctx: Context) -> None:
+    """Start the simulator and the scan; the scan runs in the background (a separate
+    ``usd-brdf acquire`` process) while the set is photographed, as on a shoot."""
+    from ..device.plan import load_plan
+
     preset = ctx.assets / "materials" / f"{PRESET}.toml"
     plan = ctx.assets / "plans" / f"{ctx.settings.plan}.toml"
-    with ctx.run.stage("acquire", f"usd-brdf device simulate --preset {preset} --listen 127.0.0.1:0 &") as st:
-        with simulator(preset, ctx.path("scan", "simulator.log")) as (url, pid):
-            ctx.run.cli(st, "acquire", "--device", url, "--plan", plan, "--out", ctx.path("scan"),
-                        "--sample", "silk lining (costume sample)", "--operator", "usd-brdf demo")
-        st.summary = f"simulator pid {pid} at {url}; " + st.summary
-        st.outputs = ["scan/raw.npz", "scan/journal.jsonl"]
-    ctx.keep("measurement", "raw samples (RawSamples .npz)", ctx.path("scan", "raw.npz"))
+    scan = ctx.path("scan", "x").parent
+    with ctx.run.stage("acquire: start the scan") as st:
+        url, pid = ctx.cleanup.enter_context(simulator(preset, scan / "simulator.log"))
+        argv = ["acquire", "--device", url, "--plan", str(plan), "--out", str(scan), "--sample",
+                "silk lining (costume sample)", "--operator", "usd-brdf demo"]
+        out = ctx.cleanup.enter_context(open(scan / "acquire.out", "w", encoding="utf-8"))
+        err = ctx.cleanup.enter_context(open(scan / "acquire.err", "w", encoding="utf-8"))
+        proc = subprocess.Popen([sys.executable, "-m", "usd_brdf.cli", *argv], stdout=out, stderr=err)
+        ctx.cleanup.callback(_stop, proc)
+        ctx.values["scan"] = (proc, time.perf_counter())
+        points = len(load_plan(plan))
+        st.command = (f"usd-brdf device simulate --preset {preset} --listen 127.0.0.1:0 &\n"
+                      f"{ctx.run.shown(argv)} &")
+        st.summary = (f"simulator pid {pid} at {url}; scanning {points:,} plan points ({plan.name}) in the "
+                      f"background, pid {proc.pid}")
+        st.outputs = ["scan/simulator.log"]
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def acquire_finish(ctx: Context) -> None:
+    proc, started = ctx.values["scan"]
+    scan = ctx.path("scan", "x").parent
+    with ctx.run.stage("acquire: the scan") as st:
+        rc = proc.wait()
+        lines = [ln for ln in (scan / "acquire.out").read_text().splitlines() if ln.strip()]
+        if rc != 0:
+            errors = [ln for ln in (scan / "acquire.err").read_text().replace("\r", "\n").splitlines()
+                      if "error" in ln.lower()]
+            raise DemoError(f"stage acquire: the scan exited {rc}: {(errors or lines or ['no message'])[-1]}")
+        st.command = "(waits for the background scan)"
+        st.summary = (lines[-1].replace(str(ctx.work) + "/", "") if lines else "") + \
+            f"; {time.perf_counter() - started:.0f} s from the start of the scan"
+        st.outputs = ["scan/raw.npz", "scan/journal.jsonl", "scan/acquire.out"]
+    ctx.keep("measurement", "raw samples (RawSamples .npz)", scan / "raw.npz")
+    ctx.keep("measurement", "the scan's journal (JSON lines)", scan / "journal.jsonl")
 
 
 def clean(ctx: Context) -> None:
@@ -168,16 +214,18 @@ def probe(ctx: Context) -> None:
                     _csv(b.view_dir), "--width", ctx.settings.probe_width, "--out", unwrapped,
                     "--figure", ctx.path("set", "probe.png"))
         unwrap_note = st.summary.split(": ", 1)[-1]
-        reading = float(illuminance(truth) @ LUMA_REC709)          # the meter at the subject, dome up
+        reading = illuminance(truth)                    # the colour meter at the subject, dome up
         scaled, scale = scale_to_reading(read_latlong(str(unwrapped)), reading)
+        lux = float(reading @ LUMA_REC709)
         probe_exr = ctx.path("set", "probe.exr")
         write_image(probe_exr, scaled.astype(np.float32), oiio.FLOAT, ("R", "G", "B"), {
             "compression": "zip", "usdBrdf:colorSpace": "Linear Rec.709 (sRGB)",
             "oiio:ColorSpace": "Linear Rec.709 (sRGB)",
-            "usdBrdf:meter": {"illuminance_up": reading, "scale": scale, "source": unwrapped.name}})
-        st.command += (f"\n(the gaffer's incident-light meter, dome up: E = {reading:.4g}; "
-                       f"the probe scaled x{scale:.4g} to it)")
-        st.summary = f"{notes[0]}; {unwrap_note}; meter E_up {reading:.4g}"
+            "usdBrdf:meter": {"irradiance_up_rgb": reading.tolist(), "scale_rgb": scale.tolist(),
+                              "source": unwrapped.name}})
+        st.command += (f"\n(the gaffer's colour meter, dome up: E = {_csv(reading)} per channel, {lux:.4g} "
+                       f"luminance-weighted; the probe scaled x{_csv(scale)} to it)")
+        st.summary = f"{notes[0]}; {unwrap_note}; meter E_up {lux:.4g}, scale {_csv(np.round(scale, 5))}"
         st.outputs = ["set/bracket_a/", "set/bracket_b/", "set/ball_a.exr", "set/ball_b.exr", "set/probe.exr"]
     names = balls[0][1]
     ctx.keep("lighting", "bracket frame (longest exposure)", names[0])
@@ -256,7 +304,7 @@ def photograph(ctx: Context) -> None:
     from .photography import photograph as shoot
 
     with ctx.run.stage("photograph") as st:
-        scene = ctx.path("shot", "shot_silk.usda")
+        scene = _truth_shot(ctx)
         truth = _render(ctx, st, scene, "truth", ctx.settings.photo_spp, "--model", f"{MATERIAL_PRIM}={PRESET}")
         radiance, spec = read_rgb(truth, "ground-truth render", DemoError)
         res = ctx.settings.res
@@ -281,6 +329,39 @@ def photograph(ctx: Context) -> None:
         st.outputs = ["renders/plate.png", "renders/cloth_mask.png"]
     ctx.keep("renders", "the photograph (plate, 8-bit sRGB)", plate)
     ctx.keep("renders", "cloth matte (the approval region)", mask_png)
+
+
+def _truth_shot(ctx: Context) -> Path:
+    """The real world of the demo: the shipped shot with the cloth bound to a Material
+    that only the ground-truth model renders (``--model``); nothing measured is in it."""
+    from pxr import Sdf
+
+    from ..atomic import write_bytes_atomic
+
+    path = ctx.path("shot", "shot_truth.usda")
+    layer = Sdf.Layer.CreateAnonymous(".usda")
+    layer.subLayerPaths.append(Path(os_relpath(ctx.assets / "shot" / "shot.usda", path.parent)).as_posix())
+    layer.defaultPrim = "Shot"
+    material = Sdf.CreatePrimInLayer(layer, MATERIAL_PRIM)
+    material.specifier = Sdf.SpecifierDef
+    material.typeName = "Material"
+    material.nameParent.specifier = Sdf.SpecifierDef
+    material.nameParent.typeName = "Scope"
+    cloth = Sdf.CreatePrimInLayer(layer, CLOTH_PRIM)
+    for spec in (cloth, cloth.nameParent, cloth.nameParent.nameParent):
+        spec.specifier = Sdf.SpecifierOver
+    cloth.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["MaterialBindingAPI"]))
+    rel = Sdf.RelationshipSpec(cloth, "material:binding", custom=False)
+    rel.targetPathList.Prepend(Sdf.Path(MATERIAL_PRIM))
+    write_bytes_atomic(path, layer.ExportToString().encode())
+    ctx.keep("usd", "the photograph's world (ground truth bound to the cloth)", path)
+    return path
+
+
+def os_relpath(target: Path, start: Path) -> str:
+    import os
+
+    return os.path.relpath(target, start)
 
 
 # --- approval ----------------------------------------------------------------------
@@ -328,8 +409,8 @@ def side_by_side(ctx: Context) -> None:
     ctx.keep("approval", "side by side", out)
 
 
-STAGES = (acquire, clean, resample, figures, publish, bind, probe, relight, render_measured, render_plastic,
-          photograph, compare_measured, compare_plastic, side_by_side)
+STAGES = (acquire_start, probe, photograph, acquire_finish, clean, resample, figures, publish, bind, relight,
+          render_measured, render_plastic, compare_measured, compare_plastic, side_by_side)
 
 RATIO_REQUIRED = 2.0
 

@@ -1,9 +1,11 @@
-"""The incident-light meter: the absolute scale of a reconstructed probe.
+"""The incident-light meter: the absolute scale (and white balance) of a reconstructed probe.
 
 A merged bracket is radiance up to one unknown factor (the camera's response is
-recovered only up to scale). On set the gaffer also reads an incident-light meter
-at the subject, dome facing up; the probe is scaled so that the illuminance it
-implies on that plane equals the reading:
+recovered only up to scale, per channel, so small errors in its shape also tint the
+probe). On set the gaffer also reads a meter at the subject, dome facing up; the
+probe is scaled so that the illuminance it implies on that plane equals the reading.
+An illuminance meter gives one number (the luminance-weighted irradiance); a colour
+meter gives the irradiance per channel, and the probe is then scaled per channel:
 
     E(n) = sum over lat-long pixels of L(omega) max(0, n . omega) dOmega,
 
@@ -34,10 +36,19 @@ def illuminance(probe: np.ndarray, normal=UP) -> np.ndarray:
     return np.einsum("hw,hwc->c", weight, np.asarray(probe, dtype=np.float64))
 
 
-def scale_to_reading(probe: np.ndarray, reading: float, normal=UP) -> tuple[np.ndarray, float]:
-    """The probe scaled so that its luminance-weighted illuminance on ``normal`` is ``reading``."""
-    implied = float(illuminance(probe, normal) @ LUMA_REC709)
-    if not np.isfinite(implied) or implied <= 0.0:
+def scale_to_reading(probe: np.ndarray, reading, normal=UP) -> tuple[np.ndarray, np.ndarray]:
+    """The probe scaled to a meter ``reading`` on a plane facing ``normal``, and the scale.
+
+    A scalar reading is an illuminance (Rec.709 luminance weights; one scale for all
+    channels); a 3-vector is a colour meter's per-channel irradiance in the probe's
+    colour space (one scale per channel).
+    """
+    reading = np.asarray(reading, dtype=np.float64)
+    per_channel = illuminance(probe, normal)
+    implied = per_channel if reading.shape == (3,) else np.asarray(per_channel @ LUMA_REC709)
+    if reading.shape not in ((), (3,)):
+        raise LightingError(f"a meter reading is one illuminance or 3 channel irradiances, found {reading.shape}")
+    if not np.all(np.isfinite(implied)) or np.any(implied <= 0.0):
         raise LightingError(f"the probe implies no light on a plane facing {tuple(normal)}: cannot scale it")
     scale = reading / implied
-    return probe * np.float32(scale), scale
+    return probe * scale.astype(np.float32), scale
