@@ -84,10 +84,20 @@ class Runner:
     def rel(self, path: Path | str) -> str:
         return os.path.relpath(path, self.work)
 
+    def show_path(self, arg) -> str:
+        """A path as a user would type it: relative to the demo folder inside it, else to
+        the current directory inside that, else as it is."""
+        text = str(arg)
+        if not Path(text).is_absolute():
+            return text
+        for base in (self.work, Path.cwd()):
+            if text == str(base) or text.startswith(str(base) + os.sep):
+                return os.path.relpath(text, base)
+        return text
+
     def shown(self, argv) -> str:
-        """The command line as a user would type it, paths inside the demo folder relative."""
-        return "usd-brdf " + " ".join(self.rel(a) if Path(a).is_absolute() and str(a).startswith(str(self.work))
-                                      else str(a) for a in map(str, argv))
+        """The command line as a user would type it (see :meth:`show_path`)."""
+        return "usd-brdf " + " ".join(self.show_path(a) for a in argv)
 
     @contextlib.contextmanager
     def stage(self, name: str, command: str = ""):

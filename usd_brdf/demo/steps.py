@@ -8,6 +8,7 @@ as UsdLux lat-long radiance (+Y up).
 from __future__ import annotations
 
 import contextlib
+import os
 import subprocess
 import sys
 import time
@@ -35,8 +36,15 @@ class Context:
     cleanup: contextlib.ExitStack = field(default_factory=contextlib.ExitStack)
 
     def path(self, *parts: str) -> Path:
+        """A file in the demo folder (its folder created)."""
         p = self.work.joinpath(*parts)
         p.parent.mkdir(parents=True, exist_ok=True)
+        return p
+
+    def folder(self, *parts: str) -> Path:
+        """A folder in the demo folder (created)."""
+        p = self.work.joinpath(*parts)
+        p.mkdir(parents=True, exist_ok=True)
         return p
 
     def keep(self, group: str, label: str, path: Path) -> None:
@@ -53,7 +61,7 @@ def acquire_start(ctx: Context) -> None:
 
     preset = ctx.assets / "materials" / f"{PRESET}.toml"
     plan = ctx.assets / "plans" / f"{ctx.settings.plan}.toml"
-    scan = ctx.path("scan", "x").parent
+    scan = ctx.folder("scan")
     with ctx.run.stage("acquire: start the scan") as st:
         url, pid = ctx.cleanup.enter_context(simulator(preset, scan / "simulator.log"))
         argv = ["acquire", "--device", url, "--plan", str(plan), "--out", str(scan), "--sample",
@@ -64,7 +72,7 @@ def acquire_start(ctx: Context) -> None:
         ctx.cleanup.callback(_stop, proc)
         ctx.values["scan"] = (proc, time.perf_counter())
         points = len(load_plan(plan))
-        st.command = (f"usd-brdf device simulate --preset {preset} --listen 127.0.0.1:0 &\n"
+        st.command = (f"usd-brdf device simulate --preset {ctx.run.show_path(preset)} --listen 127.0.0.1:0 &\n"
                       f"{ctx.run.shown(argv)} &")
         st.summary = (f"simulator pid {pid} at {url}; scanning {points:,} plan points ({plan.name}) in the "
                       f"background, pid {proc.pid}")
@@ -83,7 +91,7 @@ def _stop(proc: subprocess.Popen) -> None:
 
 def acquire_finish(ctx: Context) -> None:
     proc, started = ctx.values["scan"]
-    scan = ctx.path("scan", "x").parent
+    scan = ctx.folder("scan")
     with ctx.run.stage("acquire: the scan") as st:
         rc = proc.wait()
         lines = [ln for ln in (scan / "acquire.out").read_text().splitlines() if ln.strip()]
@@ -138,7 +146,7 @@ def figures(ctx: Context) -> None:
 def publish(ctx: Context) -> None:
     with ctx.run.stage("publish") as st:
         ctx.run.cli(st, "publish", ctx.path("scan", f"{MATERIAL}.exr"), "--name", MATERIAL, "--out",
-                    ctx.path("assets", "x").parent)
+                    ctx.folder("assets"))
         asset = ctx.path("assets", MATERIAL, f"{MATERIAL}.usda")
         published = st.summary
         rc, _ = ctx.run.cli(st, "validate", asset, ok=(0, 1))
@@ -200,7 +208,7 @@ def probe(ctx: Context) -> None:
             names, times_file = _bracket(ctx, truth, ball, f"bracket_{'ab'[k]}", seed=k)
             hdr = ctx.path("set", f"ball_{'ab'[k]}.exr")
             ctx.run.cli(st, "probe", "merge", *names, "--times", times_file, "--out", hdr,
-                        "--figures", ctx.path("set", f"figures_{'ab'[k]}", "x").parent)
+                        "--figures", ctx.folder("set", f"figures_{'ab'[k]}"))
             balls.append((ball, names))
             merged.append(hdr)
             notes.append(st.summary.split(": ", 1)[-1])
@@ -340,7 +348,7 @@ def _truth_shot(ctx: Context) -> Path:
 
     path = ctx.path("shot", "shot_truth.usda")
     layer = Sdf.Layer.CreateAnonymous(".usda")
-    layer.subLayerPaths.append(Path(os_relpath(ctx.assets / "shot" / "shot.usda", path.parent)).as_posix())
+    layer.subLayerPaths.append(Path(os.path.relpath(ctx.assets / "shot" / "shot.usda", path.parent)).as_posix())
     layer.defaultPrim = "Shot"
     material = Sdf.CreatePrimInLayer(layer, MATERIAL_PRIM)
     material.specifier = Sdf.SpecifierDef
@@ -358,12 +366,6 @@ def _truth_shot(ctx: Context) -> Path:
     return path
 
 
-def os_relpath(target: Path, start: Path) -> str:
-    import os
-
-    return os.path.relpath(target, start)
-
-
 # --- approval ----------------------------------------------------------------------
 
 
@@ -372,7 +374,7 @@ def _compare(ctx: Context, name: str, title: str) -> dict:
 
     from .photography import PLATE_COLORSPACE
 
-    out = ctx.path("approval", name, "x").parent
+    out = ctx.folder("approval", name)
     with ctx.run.stage(f"compare: {name}") as st:
         ctx.run.cli(st, "compare", "--cg", ctx.path("renders", f"{name}.exr"), "--photo",
                     ctx.path("renders", "plate.png"), "--photo-colorspace", PLATE_COLORSPACE, "--mask",
