@@ -72,3 +72,24 @@ def test_the_front_page_states_the_claim_and_links_the_artefacts(tmp_path):
 def test_the_front_page_says_so_when_the_point_is_not_shown(tmp_path, summary):
     write_index(tmp_path / "index.html", summary)
     assert "NOT SHOWN" in (tmp_path / "index.html").read_text()
+
+
+@pytest.mark.parametrize("verdict, flip, de, holds", [
+    ("pass", (0.07, 0.31), (0.9, 8.1), True),
+    ("warn", (0.09, 0.31), (0.9, 8.1), False),          # the measured material must pass
+    ("pass", (0.07, 0.13), (0.9, 8.1), False),          # FLIP less than 2x lower
+    ("pass", (0.07, 0.31), (0.9, 1.7), False),          # CIEDE2000 less than 2x lower
+])
+def test_the_point_needs_a_pass_and_both_ratios(verdict, flip, de, holds):
+    from usd_brdf.demo.steps import the_point
+
+    def report(v, f, d):
+        return {"verdict": v, "regions": {"frame": {"metrics": {"flip_mean": f, "flip_p95": 2 * f, "de2000_mean": d,
+                                                                "de2000_p95": 2 * d, "luminance": 0.0}}}}
+
+    ctx = type("Ctx", (), {})()
+    ctx.values = {"measured": report(verdict, flip[0], de[0]), "plastic": report("fail", flip[1], de[1]),
+                  "exposure": 0.39}
+    point = the_point(ctx)
+    assert point["holds"] is holds
+    assert point["ratios"]["flip_mean"] == pytest.approx(flip[1] / flip[0])

@@ -150,6 +150,12 @@ def simulator(preset: Path, log: Path, timeout: float = 30.0):
             url = (log.read_text().splitlines() or [""])[0].strip()
         yield url, proc.pid
     finally:
+        stop(proc)
+
+
+def stop(proc: subprocess.Popen) -> None:
+    """End a background process: terminate, and kill it if it has not gone in 5 s."""
+    if proc.poll() is None:
         proc.terminate()
         try:
             proc.wait(5)
@@ -168,6 +174,9 @@ def run_demo(out_dir: str | os.PathLike, quick: bool = False, assets: str | os.P
     out_dir = Path(out_dir).resolve()
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(work, 0o777 & ~umask)          # as mkdir would make it, not mkdtemp's 0700
     try:
         summary = _stages(work, assets, settings, quick, echo)
         replace_dir(work, out_dir)

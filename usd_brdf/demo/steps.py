@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .pipeline import CLOTH_PRIM, MATERIAL, MATERIAL_PRIM, PRESET, DemoError, DemoSettings, Runner, simulator
+from .pipeline import CLOTH_PRIM, MATERIAL, MATERIAL_PRIM, PRESET, DemoError, DemoSettings, Runner, simulator, stop
 
 # The photographer shoots the ball looking along -Z (from the shot camera's side) and
 # along +X; each view's blind spot (straight behind the ball) is seen by the other.
@@ -69,7 +69,7 @@ def acquire_start(ctx: Context) -> None:
         out = ctx.cleanup.enter_context(open(scan / "acquire.out", "w", encoding="utf-8"))
         err = ctx.cleanup.enter_context(open(scan / "acquire.err", "w", encoding="utf-8"))
         proc = subprocess.Popen([sys.executable, "-m", "usd_brdf.cli", *argv], stdout=out, stderr=err)
-        ctx.cleanup.callback(_stop, proc)
+        ctx.cleanup.callback(stop, proc)
         ctx.values["scan"] = (proc, time.perf_counter())
         points = len(load_plan(plan))
         st.command = (f"usd-brdf device simulate --preset {ctx.run.show_path(preset)} --listen 127.0.0.1:0 &\n"
@@ -77,16 +77,6 @@ def acquire_start(ctx: Context) -> None:
         st.summary = (f"simulator pid {pid} at {url}; scanning {points:,} plan points ({plan.name}) in the "
                       f"background, pid {proc.pid}")
         st.outputs = ["scan/simulator.log"]
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 def acquire_finish(ctx: Context) -> None:

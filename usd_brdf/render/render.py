@@ -69,6 +69,19 @@ def render_scene(tracer: Tracer, settings: RenderSettings, progress=None) -> np.
     return merge(parts, settings.spp)
 
 
+def _primary_rays(tracer: Tracer, settings: RenderSettings, samples: int, stream: int):
+    """``samples`` jittered camera rays per pixel (pixel-major), their sample ids, and origins/directions."""
+    from . import rng
+
+    w, h = settings.width, settings.height
+    pixels = np.repeat(np.arange(w * h), samples)
+    ids = pixels.astype(np.uint64) * np.uint64(samples) + np.tile(np.arange(samples), w * h).astype(np.uint64)
+    px = pixels % w + rng.uniform(settings.seed ^ stream, ids, 0)
+    py = pixels // w + rng.uniform(settings.seed ^ stream, ids, 1)
+    o, d, _ = tracer.scene.camera.rays(px, py, w, h)
+    return ids, o, d
+
+
 def aov_pass(tracer: Tracer, settings: RenderSettings, names: list[str], samples: int = 4) -> dict:
     """First-hit AOVs averaged over ``samples`` jittered rays per pixel: ``albedo`` (the
     BSDF's directional albedo estimated from one sample each, working space),
@@ -76,11 +89,7 @@ def aov_pass(tracer: Tracer, settings: RenderSettings, names: list[str], samples
     from . import rng
 
     w, h = settings.width, settings.height
-    pixels = np.repeat(np.arange(w * h), samples)
-    ids = pixels.astype(np.uint64) * np.uint64(samples) + np.tile(np.arange(samples), w * h).astype(np.uint64)
-    px = pixels % w + rng.uniform(settings.seed ^ 0xA0F, ids, 0)
-    py = pixels // w + rng.uniform(settings.seed ^ 0xA0F, ids, 1)
-    o, d, _ = tracer.scene.camera.rays(px, py, w, h)
+    ids, o, d = _primary_rays(tracer, settings, samples, 0xA0F)
     t, prim, bu, bv = tracer._intersect(o, d)
     hit = prim >= 0
     out = {}
@@ -111,25 +120,18 @@ def aov_pass(tracer: Tracer, settings: RenderSettings, names: list[str], samples
 def coverage(tracer: Tracer, settings: RenderSettings, materials: list[str], samples: int = 16) -> np.ndarray:
     """The fraction of each pixel's area (``samples`` jittered primary rays) whose first hit
     is bound to one of ``materials`` (Material prim paths): an (H, W) matte in [0, 1]."""
-    from . import rng
-
     unknown = sorted(set(materials) - {m.path for m in tracer.scene.materials})
     if unknown:
         from .scene import SceneError
 
         raise SceneError(f"{tracer.scene.source}: no geometry bound to {', '.join(unknown)}")
     wanted = np.array([m.path in materials for m in tracer.scene.materials])
-    w, h = settings.width, settings.height
-    pixels = np.repeat(np.arange(w * h), samples)
-    ids = pixels.astype(np.uint64) * np.uint64(samples) + np.tile(np.arange(samples), w * h).astype(np.uint64)
-    px = pixels % w + rng.uniform(settings.seed ^ 0xC0F, ids, 0)
-    py = pixels // w + rng.uniform(settings.seed ^ 0xC0F, ids, 1)
-    o, d, _ = tracer.scene.camera.rays(px, py, w, h)
+    _, o, d = _primary_rays(tracer, settings, samples, 0xC0F)
     _, prim, _, _ = tracer._intersect(o, d)
     inside = np.zeros(len(o), bool)
     hit = prim >= 0
     inside[hit] = wanted[tracer.scene.material_ids[prim[hit]]]
-    return inside.reshape(h, w, samples).mean(axis=2)
+    return inside.reshape(settings.height, settings.width, samples).mean(axis=2)
 
 
 def render_file(scene_path: str | os.PathLike, settings: RenderSettings, camera: str | None = None,
