@@ -17,6 +17,17 @@ settings.load_profile("ci" if os.environ.get("CI") else "dev")
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = REPO.parent / "shared" / "data"
 MBSDF_DIR = SHARED_DATA / "mbsdf"
+SHIPPED_PROBE = REPO / "assets" / "hdri" / "courtyard.exr"     # the CC0 probe the repository ships
+
+
+def shared_file(*parts: str) -> Path:
+    """A file of the real test data beside the repository (../shared/data); the test skips,
+    saying so, where that folder is not provided (CI provides it)."""
+    path = SHARED_DATA.joinpath(*parts)
+    if not path.is_file():
+        pytest.skip(f"{path} not found: the real test data (CC0 probes, measured BSDFs) lives in "
+                    f"{SHARED_DATA}, beside the repository")
+    return path
 
 
 @pytest.fixture

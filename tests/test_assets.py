@@ -9,16 +9,13 @@ import sys
 import numpy as np
 
 from usd_brdf.cli import EXIT_OK
-from tests.conftest import REPO, SHARED_DATA, run_cli
+from tests.conftest import REPO, run_cli, shared_file
 
 SHOT = REPO / "assets" / "shot" / "shot.usda"
 
 
 def test_the_committed_shot_is_what_the_tool_writes(tmp_path):
-    if not (SHARED_DATA / "hdri" / "courtyard.exr").is_file():
-        import pytest
-
-        pytest.skip("the shared probes are not here")
+    shared_file("hdri", "courtyard.exr")             # the tool copies the probe from the shared data
     subprocess.run([sys.executable, str(REPO / "tools" / "make_shot.py"), str(tmp_path)], check=True,
                    capture_output=True, cwd=REPO)
     for name in ("shot/shot.usda", "shot/geo.usda", "hdri/courtyard.exr", "hdri/LICENSE.txt"):

@@ -8,7 +8,7 @@ import json
 import pytest
 
 from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK
-from tests.conftest import SHARED_DATA, run_cli
+from tests.conftest import SHIPPED_PROBE, run_cli
 from tests.render import scenes
 from tests.usd.test_bind import GEO, SHOT
 
@@ -29,12 +29,11 @@ def _photo(scene, path, models=None):
 
 @pytest.fixture
 def batch(capsys, tmp_path):
-    pytest.importorskip("dask.distributed")
     from usd_brdf.models import get_model
     from usd_brdf.table import BrdfTable
     from usd_brdf.table.formats import write_table
 
-    probe = SHARED_DATA / "hdri" / "courtyard.exr"
+    probe = SHIPPED_PROBE
     scene = scenes.sphere_in_dome(tmp_path / "sphere.usda", probe=probe)
     (tmp_path / "shot").mkdir()
     (tmp_path / "shot" / "geo.usda").write_text(GEO.replace('def Mesh "Button"', 'def Mesh "Unused"'))

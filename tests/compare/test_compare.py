@@ -8,7 +8,7 @@ import shutil
 import numpy as np
 import pytest
 
-from tests.conftest import SHARED_DATA, run_cli
+from tests.conftest import SHIPPED_PROBE, run_cli
 
 LIN = "Linear Rec.709 (sRGB)"
 
@@ -30,9 +30,7 @@ def frame(tmp_path_factory):
     """A 'render': a crop of a real probe, linear Rec.709, 320 x 200."""
     from usd_brdf.render.scene import read_latlong
 
-    probe = SHARED_DATA / "hdri" / "courtyard.exr"
-    if not probe.is_file():
-        pytest.skip(f"{probe} not found")
+    probe = SHIPPED_PROBE
     pixels = read_latlong(str(probe))[150:350, 300:620] * 0.5
     folder = tmp_path_factory.mktemp("frames")
     return folder, pixels, _exr(folder / "cg.exr", pixels, LIN)

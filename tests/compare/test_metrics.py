@@ -60,11 +60,9 @@ def photo_like():
     """A real image: the courtyard probe, display-encoded."""
     from usd_brdf.color.ocio import display_view
     from usd_brdf.render.scene import read_latlong
-    from tests.conftest import SHARED_DATA
+    from tests.conftest import SHIPPED_PROBE
 
-    path = SHARED_DATA / "hdri" / "courtyard.exr"
-    if not path.is_file():
-        pytest.skip(f"{path} not found")
+    path = SHIPPED_PROBE
     return display_view(read_latlong(str(path))[::2, ::2], "Linear Rec.709 (sRGB)")
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from usd_brdf.lighting import LightingError
 from usd_brdf.lighting.hdr import Bracket, merge, read_bracket, read_times, recover_response
-from tests.conftest import SHARED_DATA
+from tests.conftest import SHIPPED_PROBE, shared_file
 
 RESPONSE_TOLERANCE = 0.02         # p95 of |f^-1 / truth - 1| over the well-exposed codes
 MEAN_REL_TOLERANCE = 0.05
@@ -43,9 +43,7 @@ def shoot(probe, stops=20, step=2, seed=0, noise=0.002):
 def probe(request):
     from usd_brdf.render.scene import read_latlong
 
-    path = SHARED_DATA / "hdri" / request.param
-    if not path.is_file():
-        pytest.skip(f"{path} not found")
+    path = shared_file("hdri", request.param)
     return read_latlong(str(path)).astype(np.float64)
 
 
@@ -76,9 +74,7 @@ def test_a_16_stop_bracket_merges_back_to_the_probe(probe):
 def test_a_short_bracket_clips_the_sun_and_says_so():
     from usd_brdf.render.scene import read_latlong
 
-    path = SHARED_DATA / "hdri" / "city.exr"             # the probe with a sun
-    if not path.is_file():
-        pytest.skip(f"{path} not found")
+    path = shared_file("hdri", "city.exr")             # the probe with a sun
     probe = read_latlong(str(path)).astype(np.float64)
     merged = merge(shoot(probe, stops=6))
     assert merged.clipped > 0.0
@@ -167,7 +163,7 @@ def test_a_16_bit_bracket_is_read_and_merged(tmp_path):
 
     from usd_brdf.render.scene import read_latlong
 
-    probe = read_latlong(str(SHARED_DATA / "hdri" / "courtyard.exr")).astype(np.float64)[::4, ::4]
+    probe = read_latlong(str(SHIPPED_PROBE)).astype(np.float64)[::4, ::4]
     times = np.array([2.0 ** -k for k in range(0, 13, 2)])
     files = []
     for k, t in enumerate(times):
@@ -192,7 +188,7 @@ def test_exposure_times_come_from_exif(tmp_path):
 
     from usd_brdf.render.scene import read_latlong
 
-    probe = read_latlong(str(SHARED_DATA / "hdri" / "courtyard.exr")).astype(np.float64)[::4, ::4]
+    probe = read_latlong(str(SHIPPED_PROBE)).astype(np.float64)[::4, ::4]
     times = np.array([1 / 2, 1 / 8, 1 / 32, 1 / 128, 1 / 512])
     files = []
     for k, t in enumerate(times):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK, main
-from usd_brdf.raw import RawError, read_raw_npz
+from usd_brdf.raw import RawError
 from usd_brdf.raw.csv_io import read_raw_csv, write_raw_csv
 from usd_brdf.raw.spectral import samples_to_rgb
 from usd_brdf.raw.summary import summarize_raw

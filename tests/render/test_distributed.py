@@ -3,20 +3,18 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from usd_brdf.render.render import render_scene
 from usd_brdf.render.scene import load_scene
 from usd_brdf.render.tracer import RenderSettings, Tracer
-from tests.conftest import SHARED_DATA
+from tests.conftest import shared_file
 from tests.render import scenes
 
 
 def test_one_and_two_workers_give_the_same_image(tmp_path):
-    pytest.importorskip("dask.distributed")
     from usd_brdf.render.distributed import render_distributed
 
-    path = scenes.sphere_in_dome(tmp_path / "scene.usda", probe=SHARED_DATA / "hdri" / "city.exr")
+    path = scenes.sphere_in_dome(tmp_path / "scene.usda", probe=shared_file("hdri", "city.exr"))
     settings = RenderSettings(32, 24, 12, seed=9)
     local = render_scene(Tracer(load_scene(path)), settings)
     one = render_distributed(path, settings, workers=1)

@@ -129,11 +129,9 @@ def test_table_sampler_density_integrates_to_one(ggx_sampler, silk_sampler):
 @pytest.fixture(scope="module")
 def city():
     from usd_brdf.render.scene import read_latlong
-    from tests.conftest import SHARED_DATA
+    from tests.conftest import shared_file
 
-    path = SHARED_DATA / "hdri" / "city.exr"
-    if not path.is_file():
-        pytest.skip(f"{path} not found")
+    path = shared_file("hdri", "city.exr")
     rotation = np.array([[np.cos(0.4), 0.0, -np.sin(0.4)], [0.0, 1.0, 0.0], [np.sin(0.4), 0.0, np.cos(0.4)]])
     return Environment(read_latlong(str(path)), rotation)
 

@@ -13,7 +13,7 @@ from usd_brdf.render.scene import SceneError, load_scene
 from usd_brdf.render.tracer import RenderSettings, Tracer
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import write_table
-from tests.conftest import SHARED_DATA, run_cli
+from tests.conftest import SHIPPED_PROBE, run_cli, shared_file
 from tests.render import scenes
 
 FURNACE_TOLERANCE = 0.025
@@ -76,9 +76,7 @@ def test_the_universal_render_context_renders_the_preview_fallback(capsys, tmp_p
 
 
 def test_tabulated_lambertian_renders_like_the_analytic_one(capsys, tmp_path):
-    probe = SHARED_DATA / "hdri" / "courtyard.exr"
-    if not probe.is_file():
-        pytest.skip(f"{probe} not found")
+    probe = SHIPPED_PROBE
     asset = _published(capsys, tmp_path, Lambert(albedo=0.5), "grey")
     path = scenes.sphere_in_dome(tmp_path / "scene.usda", probe=probe, material=str(asset))
     settings = RenderSettings(48, 48, 64, seed=3)
@@ -97,7 +95,7 @@ def test_tabulated_lambertian_renders_like_the_analytic_one(capsys, tmp_path):
 
 
 def test_a_seed_gives_one_image_whatever_the_threads(tmp_path):
-    path = scenes.sphere_in_dome(tmp_path / "scene.usda", probe=SHARED_DATA / "hdri" / "city.exr")
+    path = scenes.sphere_in_dome(tmp_path / "scene.usda", probe=shared_file("hdri", "city.exr"))
     one = _render(path, RenderSettings(24, 24, 8, seed=5, threads=1))
     two = _render(path, RenderSettings(24, 24, 8, seed=5, threads=2, batch_paths=512))
     assert np.array_equal(one, two)

@@ -49,7 +49,8 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
                            f"{photo_img.size[0]}x{photo_img.size[1]}")
     width, height = cg_img.size
     clock.lap("read")
-    regions = build_regions(width, height, rois or [], load_mask(mask, width, height) if mask else None)
+    mask_pixels = load_mask(mask, width, height) if mask else None
+    regions = build_regions(width, height, rois or [], mask_pixels)
     working = cg_img.working_space
     cg_lin, photo_lin = cg_img.pixels, photo_img.pixels
     y_cg, y_photo = luminance(cg_lin, working, ocio), luminance(photo_lin, working, ocio)
@@ -81,8 +82,7 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
     clock.lap("display")
     f_map = flip_map(photo_disp, cg_disp)
     clock.lap("flip")
-    union = np.logical_or.reduce([r.mask for r in regions])      # the mask; the filter stays inside it
-    de_map = delta_e_2000_map(photo_xyz, cg_xyz, spatial, mask=None if union.all() else union)
+    de_map = delta_e_2000_map(photo_xyz, cg_xyz, spatial, mask=mask_pixels)   # the filter stays inside the mask
     clock.lap("de2000")
 
     region_reports, verdict = {}, "pass"
