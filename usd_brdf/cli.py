@@ -161,9 +161,15 @@ def cmd_raw_info(args: argparse.Namespace) -> int:
 
 
 def cmd_clean(args: argparse.Namespace) -> int:
-    from .edit.edits import EditList, apply_edits, read_edits, write_edits
-    from .raw import Flag, read_raw_npz, write_raw_npz
+    from .atomic import write_files_atomic
+    from .edit.edits import EditList, apply_edits, edits_bytes, read_edits
+    from .outputs import refuse_inputs
+    from .raw import Flag, read_raw_npz
+    from .raw.samples import raw_npz_bytes
 
+    out = Path(args.out)
+    edits_path = out.with_name(out.stem + ".edits.json")
+    refuse_inputs([("--out", out), ("the edit list written beside --out", edits_path)], [args.file, args.edits])
     samples = read_raw_npz(args.file)
     manual = read_edits(args.edits) if args.edits else EditList()
     edits = EditList(list(manual.operations))
@@ -171,10 +177,7 @@ def cmd_clean(args: argparse.Namespace) -> int:
         auto = EditList().add_auto(author=args.author)
         edits = EditList(auto.operations + edits.operations)
     cleaned = apply_edits(samples, edits, source=str(args.edits or "edit list"))
-    out = Path(args.out)
-    edits_path = out.with_name(out.stem + ".edits.json")
-    write_raw_npz(cleaned, out)
-    write_edits(edits, edits_path)
+    write_files_atomic({out: raw_npz_bytes(cleaned), edits_path: edits_bytes(edits)})  # both or neither
     e = cleaned.provenance["edits"]
     flagged = int(np.count_nonzero(cleaned.flags & Flag.excluded()))
     print(f"wrote {out}: {len(cleaned)} samples, {e['auto_outliers']} automatic outliers, "
@@ -897,8 +900,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _run(args)
 
 
+#: The options (argparse dests) that name files or folders a command writes.
+OUTPUT_DESTS = ("out", "output", "out_dir", "display", "figure", "figures", "mask_out", "log")
+
+
+def _refuse_overwriting_inputs(args: argparse.Namespace) -> None:
+    """No output of a command may be one of its input files (:func:`usd_brdf.outputs.refuse_inputs`)."""
+    from .outputs import refuse_inputs
+
+    values = vars(args)
+    outputs = [(f"--{d.replace('_', '-')}", values[d]) for d in OUTPUT_DESTS if isinstance(values.get(d), str)]
+    inputs = [v for d, value in values.items() if d not in OUTPUT_DESTS
+              for v in (value if isinstance(value, list) else [value]) if isinstance(v, str)]
+    refuse_inputs(outputs, inputs)
+
+
 def _run(args: argparse.Namespace) -> int:
     try:
+        _refuse_overwriting_inputs(args)
         return args.func(args)
     except BrokenPipeError:  # output piped into `head` and closed: not an error
         sys.stdout = None

@@ -49,7 +49,7 @@ def test_a_render_compared_with_itself_passes(capsys, tmp_path, frame):
     assert report["inputs"]["cg"]["sha256"] == report["inputs"]["photo"]["sha256"]
     assert report["inputs"]["cg"]["colorspace"] == LIN and report["working_space"] == "ACEScg"
     assert report["ocio_config"].startswith("ocio://")
-    assert sorted(p.name for p in (tmp_path / "r").iterdir()) == ["cg.png", "flip.png", "photo.png",
+    assert sorted(p.name for p in (tmp_path / "r").iterdir()) == [".usd-brdf-output", "cg.png", "flip.png", "photo.png",
                                                                    "report.html", "report.json", "side_by_side.png"]
     assert "PASS: wrote" in out
 

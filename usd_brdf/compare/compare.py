@@ -7,7 +7,9 @@ the same OCIO display/view; FLIP and CIEDE2000 are computed on what the display
 shows, the luminance error on the scene-linear values (:mod:`.metrics`). Each region
 is judged against the thresholds (:mod:`.thresholds`). The report folder
 (``report.json``, ``report.html``, PNGs) is built beside its final place and renamed
-into it, so a reader sees the old report or the new one.
+into it, so a reader sees the old report or the new one. ``--out`` must be a new or
+empty folder, or an earlier report (:func:`usd_brdf.outputs.replaceable_dir`): it never
+replaces a file, a symlink, a folder of someone else's, or one holding an input.
 """
 
 from __future__ import annotations
@@ -15,12 +17,12 @@ from __future__ import annotations
 import datetime
 import os
 import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from ..atomic import replace_dir
+from ..atomic import replace_dir, staging_dir
+from ..outputs import replaceable_dir
 from . import CompareError
 from .images import load_image
 from .metrics import delta_e_2000_map, flip_map, relative_luminance_error, stats
@@ -29,6 +31,8 @@ from .report import magma, write_html, write_json, write_png
 from .thresholds import ORDER, judge, limits_for, load_thresholds
 
 EXIT_FOR = {"pass": 0, "warn": 1, "fail": 2}
+#: What a report folder holds (an older one, without the marker, is recognised by it).
+REPORT_FILES = frozenset({"report.json", "report.html", "cg.png", "photo.png", "flip.png", "side_by_side.png"})
 
 
 def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.PathLike, *,
@@ -40,6 +44,7 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
     from .. import __version__
     from ..color.ocio import config_uri, display_to_xyz, display_view, get_config, luminance
 
+    replaceable_dir(out_dir, [cg, photo, mask, thresholds, ocio], legacy=REPORT_FILES)
     clock = _Clock()
     limits = load_thresholds(thresholds)
     cg_img = load_image(cg, "CG render", cg_colorspace, ocio)
@@ -135,8 +140,7 @@ class _Clock:
 
 
 def _write_folder(out: Path, report: dict, cg_disp, photo_disp, f_map) -> None:
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    staging = staging_dir(out)
     try:
         images = {"cg": staging / "cg.png", "photo": staging / "photo.png", "flip": staging / "flip.png",
                   "side_by_side": staging / "side_by_side.png"}

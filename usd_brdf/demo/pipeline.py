@@ -16,7 +16,6 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -166,17 +165,19 @@ def stop(proc: subprocess.Popen) -> None:
 
 def run_demo(out_dir: str | os.PathLike, quick: bool = False, assets: str | os.PathLike | None = None,
              echo=print) -> dict:
-    """Run every stage into ``out_dir`` (replaced whole at the end); return the summary."""
-    from ..atomic import replace_dir
+    """Run every stage into ``out_dir`` (replaced whole at the end); return the summary.
+
+    ``out_dir`` must be new, empty, or an earlier demo's folder, and must not hold the
+    assets (:func:`usd_brdf.outputs.replaceable_dir`). The stages run in a staging folder
+    beside it, which a failure removes and a later run sweeps if a kill left it.
+    """
+    from ..atomic import replace_dir, staging_dir
+    from ..outputs import replaceable_dir
 
     assets = find_assets(assets)
     settings = QUICK if quick else FULL
-    out_dir = Path(out_dir).resolve()
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(work, 0o777 & ~umask)          # as mkdir would make it, not mkdtemp's 0700
+    out_dir = replaceable_dir(Path(out_dir).resolve(), [assets], option="OUT_DIR")
+    work = staging_dir(out_dir)
     try:
         summary = _stages(work, assets, settings, quick, echo)
         replace_dir(work, out_dir)

@@ -112,8 +112,13 @@ def _check_op(path: Path, k: int, op: Any) -> None:
             raise EditError(f"{where}: params: {e}") from None
 
 
+def edits_bytes(edits: EditList) -> bytes:
+    """The content of the edit list file of ``edits``."""
+    return (json.dumps(edits.to_json(), indent=2) + "\n").encode()
+
+
 def write_edits(edits: EditList, path: str | os.PathLike) -> None:
-    write_bytes_atomic(path, (json.dumps(edits.to_json(), indent=2) + "\n").encode())
+    write_bytes_atomic(path, edits_bytes(edits))
 
 
 def apply_edits(samples: RawSamples, edits: EditList, source: str = "edit list") -> RawSamples:

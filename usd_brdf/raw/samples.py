@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ..atomic import write_bytes_atomic
+from ..atomic import pending_commit, write_bytes_atomic
 from ..errors import UsdBrdfError
 
 FORMAT_VERSION = 1
@@ -116,8 +116,8 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 # --- the .npz file -----------------------------------------------------------------
 
 
-def write_raw_npz(samples: RawSamples, path: str | os.PathLike) -> None:
-    """Write ``samples`` to ``path`` (.npz), atomically."""
+def raw_npz_bytes(samples: RawSamples) -> bytes:
+    """The content of the RawSamples ``.npz`` file of ``samples``."""
     arrays = {name: getattr(samples, name) for name in ANGLES}
     arrays.update(values=samples.values, ids=samples.ids, flags=samples.flags)
     if samples.sigma is not None:
@@ -126,12 +126,21 @@ def write_raw_npz(samples: RawSamples, path: str | os.PathLike) -> None:
             "colorSpace": samples.color_space, "provenance": samples.provenance}
     buf = io.BytesIO()
     np.savez_compressed(buf, metadata=np.array(json.dumps(meta, sort_keys=True)), **arrays)
-    write_bytes_atomic(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def write_raw_npz(samples: RawSamples, path: str | os.PathLike) -> None:
+    """Write ``samples`` to ``path`` (.npz), atomically."""
+    write_bytes_atomic(path, raw_npz_bytes(samples))
 
 
 def read_raw_npz(path: str | os.PathLike) -> RawSamples:
     """Read and validate a RawSamples ``.npz`` file (``allow_pickle=False``)."""
     path = Path(path)
+    record = pending_commit(path)
+    if record is not None:
+        raise RawError(f"{path}: an interrupted write left it and the files written with it half-replaced "
+                       f"({record.name}); run the command that wrote it again")
     try:
         npz = np.load(path, allow_pickle=False)
     except FileNotFoundError:

@@ -7,7 +7,8 @@ scope), and binds it to each given prim the way ``UsdShade.MaterialBindingAPI`` 
 (the applied schema and a ``material:binding[:purpose]`` relationship with its
 ``bindMaterialAs`` strength), authored with the Sdf API so nothing is composed
 while writing. The shot's own layers are never written: every opinion
-is an ``over`` in the new layer. Prims inside a payload are found by opening the shot
+is an ``over`` in the new layer, and an ``out`` that is any layer the shot or a material
+composes is refused before anything is written. Prims inside a payload are found by opening the shot
 with payloads loaded; the bindings are authored whether the payload is loaded or not.
 Asset paths in the override are relative to it.
 """
@@ -79,8 +80,27 @@ def bind_all(shot: str | os.PathLike, bindings: list[tuple[str | os.PathLike, li
         mat_spec.referenceList.Prepend(Sdf.Reference(_relative(material, out)))
         for path in prims:
             _author_binding(Sdf.CreatePrimInLayer(layer, path), rel_name, mat_path, strength)
+    _refuse_stack_layers(out, shot_stage, [material for material, _ in bindings])
     write_bytes_atomic(out, layer.ExportToString().encode())
     return out
+
+
+def _refuse_stack_layers(out: Path, shot_stage, materials: list) -> None:
+    """Raise when ``out`` is a layer the shot or a material composes (its root layer, a
+    sublayer, a payload, a reference...): writing it would replace that layer."""
+    from pxr import Usd
+
+    layers = [(layer.realPath, "the shot") for layer in shot_stage.GetUsedLayers()]
+    for material in materials:
+        stage = Usd.Stage.Open(str(material), Usd.Stage.LoadAll)
+        layers += [(layer.realPath, f"the material {material}") for layer in stage.GetUsedLayers()]
+    if out.is_dir():
+        raise UsdError(f"{out}: --out is a folder; expected the override layer's file name")
+    for real, whose in layers:
+        if real and (os.path.realpath(out) == os.path.realpath(real)
+                     or out.exists() and os.path.samefile(out, real)):
+            raise UsdError(f"{out}: --out is a layer of {whose} ({real}); bind never writes the shot's or "
+                           f"the material's layers; choose a new file")
 
 
 def _material_name(material: Path) -> str:

@@ -16,7 +16,10 @@ UsdBrdfMeasured shader, whose inputs connect to the Material's interface inputs
 (one source of truth for the table path); ``outputs:surface`` drives a
 UsdPreviewSurface fitted to the table (:func:`usd_brdf.models.preview.fit_preview`),
 its fit error recorded on the Material. A version folder appears whole or not at all
-(built beside its final place, then renamed); the root layer is written atomically.
+(built beside its final place, then swapped in by one rename,
+:func:`usd_brdf.atomic.replace_dir`); the root layer is written atomically after it, so
+after a kill at any point the root layer names only versions whose folders are whole.
+The asset folder is never a symlink: publish refuses to write through one.
 """
 
 from __future__ import annotations
@@ -24,11 +27,10 @@ from __future__ import annotations
 import os
 import re
 import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..atomic import replace_dir, write_bytes_atomic
+from ..atomic import replace_dir, staging_dir, write_bytes_atomic
 from . import UsdError, register, set_stage_metrics
 from .paths import require_contained
 
@@ -61,6 +63,9 @@ def publish(table_path: str | os.PathLike, name: str, out_dir: str | os.PathLike
     if len(table.channels) != 3:
         raise UsdError(f"{table_path}: channels expected R, G, B for the preview fit, found {list(table.channels)}")
     root = Path(out_dir) / name
+    if root.is_symlink() or (root.exists() and not root.is_dir()):
+        raise UsdError(f"{root}: the asset folder is {'a symlink' if root.is_symlink() else 'a file'}; "
+                       f"refusing to write through it")
     existing = existing_versions(root)
     version = version if version is not None else (max(existing) + 1 if existing else 1)
     if version < 1:
@@ -69,8 +74,7 @@ def publish(table_path: str | os.PathLike, name: str, out_dir: str | os.PathLike
     if version in existing and not force:
         raise UsdError(f"{root / tag}: version {version} of {name} exists; pass --force to replace it")
     fit = fit_preview(table.eval)
-    root.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{tag}.", dir=root))
+    staging = staging_dir(root / tag)
     try:
         (staging / "tables").mkdir()
         copied = staging / "tables" / table_file_name(table_path)
