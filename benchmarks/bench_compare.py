@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-PROBE = REPO.parent / "shared" / "data" / "hdri" / "courtyard.exr"
+PROBE = REPO / "assets" / "hdri" / "courtyard.exr"     # the shipped CC0 probe
 W, H = 2048, 1080
 
 

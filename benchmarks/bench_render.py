@@ -32,7 +32,7 @@ from usd_brdf.render.scene import load_scene
 from usd_brdf.render.tracer import RenderSettings, Tracer
 
 REPO = Path(__file__).resolve().parents[1]
-PROBE = REPO.parent / "shared" / "data" / "hdri" / "city.exr"
+PROBE = REPO / "tests" / "data" / "hdri" / "city.exr"     # CC0, tests/data/README.md
 DEPTH = 6
 
 

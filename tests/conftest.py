@@ -15,19 +15,24 @@ settings.register_profile("ci", deadline=None, max_examples=200, derandomize=Tru
 settings.load_profile("ci" if os.environ.get("CI") else "dev")
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED_DATA = REPO.parent / "shared" / "data"
-MBSDF_DIR = SHARED_DATA / "mbsdf"
 SHIPPED_PROBE = REPO / "assets" / "hdri" / "courtyard.exr"     # the CC0 probe the repository ships
+#: Where the real data lives, by kind: the test data (tests/data/README.md), then the product's copies.
+REAL_DATA = {"hdri": (REPO / "tests" / "data" / "hdri", REPO / "assets" / "hdri"),
+             "mbsdf": (REPO / "tests" / "data" / "mbsdf", REPO / "assets" / "tables")}
+SUFFIX = {"hdri": ".exr", "mbsdf": ".mbsdf"}
 
 
-def shared_file(*parts: str) -> Path:
-    """A file of the real test data beside the repository (../shared/data); the test skips,
-    saying so, where that folder is not provided (CI provides it)."""
-    path = SHARED_DATA.joinpath(*parts)
-    if not path.is_file():
-        pytest.skip(f"{path} not found: the real test data (CC0 probes, measured BSDFs) lives in "
-                    f"{SHARED_DATA}, beside the repository")
-    return path
+def real_files(kind: str) -> list[Path]:
+    """Every real file of ``kind`` ("hdri" or "mbsdf") the repository ships, sorted by name."""
+    return sorted((p for folder in REAL_DATA[kind] for p in folder.glob(f"*{SUFFIX[kind]}")), key=lambda p: p.name)
+
+
+def real_file(kind: str, name: str) -> Path:
+    """One real file of ``kind`` by name (CC0 probes and measured BSDFs shipped in the repository)."""
+    for folder in REAL_DATA[kind]:
+        if (folder / name).is_file():
+            return folder / name
+    raise FileNotFoundError(f"{name}: not among the repository's real {kind} data ({REAL_DATA[kind]})")
 
 
 @pytest.fixture
@@ -37,10 +42,7 @@ def rng() -> np.random.Generator:
 
 @pytest.fixture
 def mbsdf_files() -> list[Path]:
-    files = sorted(MBSDF_DIR.glob("*.mbsdf"))
-    if not files:
-        pytest.skip(f"real .mbsdf data not found in {MBSDF_DIR}")
-    return files
+    return real_files("mbsdf")
 
 
 def hemisphere(rng: np.random.Generator, n: int, min_cos: float = 0.0) -> np.ndarray:

@@ -9,13 +9,12 @@ import sys
 import numpy as np
 
 from usd_brdf.cli import EXIT_OK
-from tests.conftest import REPO, run_cli, shared_file
+from tests.conftest import REPO, run_cli
 
 SHOT = REPO / "assets" / "shot" / "shot.usda"
 
 
 def test_the_committed_shot_is_what_the_tool_writes(tmp_path):
-    shared_file("hdri", "courtyard.exr")             # the tool copies the probe from the shared data
     subprocess.run([sys.executable, str(REPO / "tools" / "make_shot.py"), str(tmp_path)], check=True,
                    capture_output=True, cwd=REPO)
     for name in ("shot/shot.usda", "shot/geo.usda", "hdri/courtyard.exr", "hdri/LICENSE.txt"):

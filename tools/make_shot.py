@@ -3,7 +3,7 @@ a dome light with the shipped CC0 probe. Writes ``assets/shot/`` (committed as U
 
     assets/shot/shot.usda     /Shot (kind assembly): Geo (payload), Camera, Lights/Dome
     assets/shot/geo.usda      /Geo: Cloth (UVs, tangents, normals), Form (the sphere it drapes), Ground
-    assets/hdri/courtyard.exr the probe (copied from ../shared/data/hdri, CC0) and its LICENSE
+    assets/hdri/courtyard.exr the probe (CC0, shipped with its LICENSE; copied when ASSETS is elsewhere)
 
 The cloth is a 96 x 96 grid, 1.6 x 1.6 units, dropped over a sphere of radius 0.5:
 the part over the sphere follows it, and the rest hangs and spreads in soft radial
@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-PROBE = REPO.parent / "shared" / "data" / "hdri" / "courtyard.exr"
+PROBE = REPO / "assets" / "hdri" / "courtyard.exr"     # CC0 (Poly Haven), shipped with its LICENSE
 N = 96
 SIZE = 1.6
 RADIUS = 0.5
@@ -155,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
     out = assets / "shot"
     out.mkdir(parents=True, exist_ok=True)
     (assets / "hdri").mkdir(parents=True, exist_ok=True)
-    if PROBE.is_file():
+    if (assets / "hdri").resolve() != PROBE.parent.resolve():
         shutil.copyfile(PROBE, assets / "hdri" / PROBE.name)
         shutil.copyfile(PROBE.parent / "LICENSE.txt", assets / "hdri" / "LICENSE.txt")
     write_geo(out / "geo.usda")

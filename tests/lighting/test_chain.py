@@ -12,10 +12,10 @@ import pytest
 
 from usd_brdf.lighting.hdr import merge
 from usd_brdf.lighting.mirrorball import Ball, latlong_directions, render_ball, unwrap
-from tests.conftest import SHARED_DATA, shared_file
+from tests.conftest import real_file, real_files
 from tests.lighting.test_hdr import LUMA, camera_inverse, shoot
 
-PROBES = sorted(p.name for p in (SHARED_DATA / "hdri").glob("*.exr")) or ["missing"]
+PROBES = [p.name for p in real_files("hdri")]
 MEAN_REL_TOLERANCE = 0.05
 ENERGY_TOLERANCE = 0.05
 SUN_TOLERANCE_DEG = 1.0
@@ -35,7 +35,7 @@ def test_the_set_photographers_bracket_reconstructs_the_probe(name):
     from usd_brdf.render.environment import Environment
     from usd_brdf.render.scene import read_latlong
 
-    path = shared_file("hdri", name)
+    path = real_file("hdri", name)
     probe = read_latlong(str(path)).astype(np.float64)
     ball = Ball((768.0, 768.0), 750.0, (0.0, 0.0, -1.0))
     bracket = shoot(render_ball(probe, ball, 1536).astype(np.float64), stops=20, step=2)
@@ -70,7 +70,7 @@ def test_a_render_lit_by_the_reconstructed_probe_is_lit_from_where_the_sun_was(t
     from usd_brdf.render.tracer import RenderSettings, Tracer
     from tests.render import scenes
 
-    path = shared_file("hdri", "city.exr")
+    path = real_file("hdri", "city.exr")
     probe = read_latlong(str(path)).astype(np.float64)
     ball = Ball((768.0, 768.0), 750.0, (0.0, 0.0, -1.0))
     merged = merge(shoot(render_ball(probe, ball, 1536).astype(np.float64), stops=20, step=2))

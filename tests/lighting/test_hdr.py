@@ -8,7 +8,7 @@ import pytest
 
 from usd_brdf.lighting import LightingError
 from usd_brdf.lighting.hdr import Bracket, merge, read_bracket, read_times, recover_response
-from tests.conftest import SHIPPED_PROBE, shared_file
+from tests.conftest import SHIPPED_PROBE, real_file
 
 RESPONSE_TOLERANCE = 0.02         # p95 of |f^-1 / truth - 1| over the well-exposed codes
 MEAN_REL_TOLERANCE = 0.05
@@ -43,7 +43,7 @@ def shoot(probe, stops=20, step=2, seed=0, noise=0.002):
 def probe(request):
     from usd_brdf.render.scene import read_latlong
 
-    path = shared_file("hdri", request.param)
+    path = real_file("hdri", request.param)
     return read_latlong(str(path)).astype(np.float64)
 
 
@@ -74,7 +74,7 @@ def test_a_16_stop_bracket_merges_back_to_the_probe(probe):
 def test_a_short_bracket_clips_the_sun_and_says_so():
     from usd_brdf.render.scene import read_latlong
 
-    path = shared_file("hdri", "city.exr")             # the probe with a sun
+    path = real_file("hdri", "city.exr")             # the probe with a sun
     probe = read_latlong(str(path)).astype(np.float64)
     merged = merge(shoot(probe, stops=6))
     assert merged.clipped > 0.0

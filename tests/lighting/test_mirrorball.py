@@ -8,7 +8,7 @@ import pytest
 
 from usd_brdf.lighting import LightingError
 from usd_brdf.lighting.mirrorball import Ball, fill, latlong_directions, merge, render_ball, unwrap
-from tests.conftest import shared_file
+from tests.conftest import real_file
 
 MEAN_REL_TOLERANCE = 0.05
 SUN_TOLERANCE_DEG = 1.0
@@ -19,7 +19,7 @@ LUMA = np.array([0.2126, 0.7152, 0.0722])
 def city():
     from usd_brdf.render.scene import read_latlong
 
-    path = shared_file("hdri", "city.exr")
+    path = real_file("hdri", "city.exr")
     return read_latlong(str(path))
 
 
@@ -99,7 +99,7 @@ def test_a_ball_photographed_by_the_path_tracer_unwraps_to_the_sun_where_it_was(
     from usd_brdf.render.tracer import RenderSettings, Tracer
     from tests.render import scenes
 
-    path = scenes.sphere_in_dome(tmp_path / "ball.usda", probe=shared_file("hdri", "city.exr"))
+    path = scenes.sphere_in_dome(tmp_path / "ball.usda", probe=real_file("hdri", "city.exr"))
     stage = Usd.Stage.Open(str(path))
     cam = UsdGeom.Camera(stage.GetPrimAtPath("/World/Camera"))
     cam.GetFocalLengthAttr().Set(2000.0)              # 400 radii away: nearly orthographic
@@ -126,7 +126,7 @@ def test_the_ball_is_found_in_a_frame(name, seed):
     from usd_brdf.lighting.mirrorball import detect_ball
     from usd_brdf.render.scene import read_latlong
 
-    path = shared_file("hdri", name)
+    path = real_file("hdri", name)
     rng = np.random.default_rng(seed)
     truth = Ball((320.0 + rng.uniform(-30, 30), 240.0 + rng.uniform(-20, 20)), 180.0 + rng.uniform(-15, 15))
     photo = render_ball(read_latlong(str(path)), truth, 640)[:480]

@@ -7,14 +7,14 @@ import numpy as np
 from usd_brdf.render.render import render_scene
 from usd_brdf.render.scene import load_scene
 from usd_brdf.render.tracer import RenderSettings, Tracer
-from tests.conftest import shared_file
+from tests.conftest import real_file
 from tests.render import scenes
 
 
 def test_one_and_two_workers_give_the_same_image(tmp_path):
     from usd_brdf.render.distributed import render_distributed
 
-    path = scenes.sphere_in_dome(tmp_path / "scene.usda", probe=shared_file("hdri", "city.exr"))
+    path = scenes.sphere_in_dome(tmp_path / "scene.usda", probe=real_file("hdri", "city.exr"))
     settings = RenderSettings(32, 24, 12, seed=9)
     local = render_scene(Tracer(load_scene(path)), settings)
     one = render_distributed(path, settings, workers=1)

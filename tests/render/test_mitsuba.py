@@ -11,7 +11,7 @@ import pytest
 from usd_brdf.render import crossval
 from usd_brdf.render.scene import load_scene
 from usd_brdf.render.tracer import RenderSettings, Tracer
-from tests.conftest import shared_file
+from tests.conftest import real_file
 
 MEAN_REL_TOLERANCE = 0.02
 CHUNKS, CHUNK_SPP, RES, DEPTH = 8, 16, 64, 6
@@ -33,7 +33,7 @@ def _variant(mi):
 def renders(tmp_path_factory):
     mi = pytest.importorskip("mitsuba")
     variant = _variant(mi)
-    probe = shared_file("hdri", "city.exr")
+    probe = real_file("hdri", "city.exr")
     tmp = tmp_path_factory.mktemp("xval")
     plain = crossval.plain_probe(probe, tmp / "city.exr")
     scene_path = crossval.write_usd(tmp / "xval.usda", plain)

@@ -7,13 +7,13 @@ import pytest
 
 from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK
 from usd_brdf.render import crossval
-from tests.conftest import run_cli, shared_file
+from tests.conftest import run_cli, real_file
 
 
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("scene")
-    return crossval.write_usd(tmp / "xval.usda", shared_file("hdri", "city.exr"))
+    return crossval.write_usd(tmp / "xval.usda", real_file("hdri", "city.exr"))
 
 
 def test_render_writes_a_linear_exr_with_metadata_aovs_and_a_display_png(capsys, tmp_path, scene):

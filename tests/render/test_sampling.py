@@ -50,12 +50,9 @@ def ggx_sampler():
 @pytest.fixture(scope="module")
 def carpaint_sampler():
     from usd_brdf.table.formats import read_table
-    from tests.conftest import MBSDF_DIR
+    from tests.conftest import real_files
 
-    files = sorted(MBSDF_DIR.glob("carpaint_*.mbsdf"))
-    if not files:
-        pytest.skip(f"no carpaint .mbsdf in {MBSDF_DIR}")
-    return TableSampler.build(read_table(files[0]))
+    return TableSampler.build(read_table(real_files("mbsdf")[0]))
 
 
 # Outgoing directions at sampler nodes (theta_o cell centres; phi_o on a node), so the
@@ -129,9 +126,9 @@ def test_table_sampler_density_integrates_to_one(ggx_sampler, silk_sampler):
 @pytest.fixture(scope="module")
 def city():
     from usd_brdf.render.scene import read_latlong
-    from tests.conftest import shared_file
+    from tests.conftest import real_file
 
-    path = shared_file("hdri", "city.exr")
+    path = real_file("hdri", "city.exr")
     rotation = np.array([[np.cos(0.4), 0.0, -np.sin(0.4)], [0.0, 1.0, 0.0], [np.sin(0.4), 0.0, np.cos(0.4)]])
     return Environment(read_latlong(str(path)), rotation)
 

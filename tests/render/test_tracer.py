@@ -13,7 +13,7 @@ from usd_brdf.render.scene import SceneError, load_scene
 from usd_brdf.render.tracer import RenderSettings, Tracer
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import write_table
-from tests.conftest import SHIPPED_PROBE, run_cli, shared_file
+from tests.conftest import SHIPPED_PROBE, run_cli, real_file
 from tests.render import scenes
 
 FURNACE_TOLERANCE = 0.025
@@ -95,7 +95,7 @@ def test_tabulated_lambertian_renders_like_the_analytic_one(capsys, tmp_path):
 
 
 def test_a_seed_gives_one_image_whatever_the_threads(tmp_path):
-    path = scenes.sphere_in_dome(tmp_path / "scene.usda", probe=shared_file("hdri", "city.exr"))
+    path = scenes.sphere_in_dome(tmp_path / "scene.usda", probe=real_file("hdri", "city.exr"))
     one = _render(path, RenderSettings(24, 24, 8, seed=5, threads=1))
     two = _render(path, RenderSettings(24, 24, 8, seed=5, threads=2, batch_paths=512))
     assert np.array_equal(one, two)
