@@ -70,17 +70,44 @@ def cmd_table_info(args: argparse.Namespace) -> int:
 
 
 def cmd_table_convert(args: argparse.Namespace) -> int:
-    from .table.formats import format_of, read_table, write_table
+    from .table.formats import ISOTROPIC_FORMATS, format_of, read_table, refuse_isotropizing, write_table
 
-    format_of(args.output)  # fail on an unknown extension before reading anything
+    fmt = format_of(args.output)  # fail on an unknown extension before reading anything
     table = read_table(args.input)
     if args.reciprocal:
         table = table.reciprocal()
         before = table.provenance.get("reciprocal", {}).get("error_before", 0.0)
         print(f"reciprocal part taken: reciprocity error {before:.4g} -> {table.reciprocity_error():.2g}")
-    write_table(table, args.output)
-    print(f"wrote {args.output} ({format_of(args.output)}, {table.parameterization})")
+    if not args.isotropize:
+        refuse_isotropizing(table, args.output, fmt)           # before anything else is said or written
+    table = _energy(table, args.energy, str(args.output))
+    write_table(table, args.output, isotropize=True)
+    written = ISOTROPIC_FORMATS.get(fmt, table.parameterization)
+    print(f"wrote {args.output} ({fmt}, {written}" + (f", resampled from {table.parameterization}"
+                                                     if written != table.parameterization else "") + ")")
     return EXIT_OK
+
+
+def _energy_option(parser) -> None:
+    parser.add_argument("--energy", choices=("warn", "clamp"), default="warn",
+                        help="a directional albedo above 1.02: warn (default), or clamp the incident rows to 1 "
+                             "(recorded in the provenance)")
+
+
+def _energy(table, mode: str, what: str):
+    """``table`` checked for energy gain: a one-line warning, or with ``clamp`` the rows scaled to 1."""
+    from .table.energy import check_energy, clamp_energy
+
+    check = check_energy(table)
+    if not check.gains:
+        return table
+    if mode == "clamp":
+        table, rows = clamp_energy(table, check)
+        print(f"energy: directional albedo {check.worst:.3f} at {check.where()}; {rows} incident row(s) scaled "
+              f"to albedo 1 (--energy clamp)")
+        return table
+    print(check.warning(what), file=sys.stderr)
+    return table
 
 
 def cmd_table_eval(args: argparse.Namespace) -> int:
@@ -114,6 +141,9 @@ def _add_table(sub) -> None:
     conv.add_argument("output")
     conv.add_argument("--reciprocal", action="store_true",
                       help="store (f(wi,wo) + f(wo,wi))/2 instead of the measured, non-reciprocal values")
+    conv.add_argument("--isotropize", action="store_true",
+                      help="write an anisotropic table's azimuthal average to an isotropic format (MERL, .mbsdf)")
+    _energy_option(conv)
     conv.set_defaults(func=cmd_table_convert)
 
     ev = tsub.add_parser("eval", help="evaluate f(wi, wo) at one pair of directions")
@@ -219,6 +249,23 @@ def _add_raw(sub) -> None:
 # --- resample ---------------------------------------------------------------------
 
 
+def resample_notes(info: dict) -> list[str]:
+    """One line each for what ``resample`` decided that a user must know: isotropy, fallbacks."""
+    lines = list(info.get("grid_advice", []))
+    iso = info.get("isotropy", {})
+    if iso.get("isotropic"):
+        lines.append(f"isotropic ({iso['reason']}): {iso['mirrored_samples']} mirrored samples complete the scan")
+    elif iso.get("half_hemisphere"):
+        lines.append("warning: every incident direction covers one half of the outgoing hemisphere and "
+                     "--isotropic no was given: the other half is extrapolated")
+    fallback = info.get("fallback", [])
+    if fallback:
+        where = "; ".join(f"{f['where']}: {f['reason']} ({f['fraction']:.0%} of its directions)" for f in fallback)
+        lines.append(f"warning: {info['method']} fell back to the scattered baseline at {len(fallback)} of "
+                     f"{info['incident_directions']} incident directions: {where}")
+    return lines
+
+
 def cmd_resample(args: argparse.Namespace) -> int:
     import hashlib
 
@@ -229,14 +276,17 @@ def cmd_resample(args: argparse.Namespace) -> int:
     samples = read_raw_npz(args.file)
     parameterization, axes = parse_grid(args.grid)
     table = resample(samples, parameterization, axes, method=args.method, radius=args.radius,
-                     workers=args.workers, progress=None, where=str(args.file))
+                     workers=args.workers, progress=None, where=str(args.file), isotropic=args.isotropic)
     digest = hashlib.sha256(Path(args.file).read_bytes()).hexdigest()
     info = {**table.provenance["resample"], "raw_file": Path(args.file).name, "raw_sha256": digest,
             "grid": str(args.grid)}
-    write_table(table.replace(provenance={**table.provenance, "resample": info}), args.out)
+    table = _energy(table.replace(provenance={**table.provenance, "resample": info}), args.energy, str(args.out))
+    write_table(table, args.out)
     print(f"wrote {args.out}: {' x '.join(str(n) for n in table.shape)} {parameterization} table, "
           f"{info['cells_measured_fraction']:.1%} of cells measured, "
           f"residual vs samples median {info['residual_vs_samples']['median']:.2%}")
+    for line in resample_notes(info):
+        print(line)
     return EXIT_OK
 
 
@@ -251,6 +301,11 @@ def _add_resample(sub) -> None:
                    help="NURBS curves and lofted surfaces (default) or the scattered-data RBF baseline")
     r.add_argument("--radius", choices=("log", "linear"), default="log",
                    help="radial coordinate of the lobe surface: log(1 + f/f_s) (default) or f itself")
+    r.add_argument("--isotropic", choices=("auto", "yes", "no"), default="auto",
+                   help="complete the scan by its mirror image about each plane of incidence: yes, no, or auto "
+                        "(default: when the grid is isotropic or every incident direction was measured over one "
+                        "half of the outgoing hemisphere)")
+    _energy_option(r)
     r.add_argument("--workers", type=int, default=None, help="threads (default: all cores)")
     r.set_defaults(func=cmd_resample)
 
@@ -262,6 +317,9 @@ def cmd_publish(args: argparse.Namespace) -> int:
     from .usd.publish import publish
 
     r = publish(args.table, args.name, args.out, version=args.version, usdz=args.usdz, force=args.force)
+    if r.energy.gains:
+        print(r.energy.warning(str(args.table)).replace("`--energy clamp`", "`usd-brdf table convert --energy clamp`"),
+              file=sys.stderr)
     print(f"wrote {r.root_layer} (version v{r.version:03d}: {r.version_layer}"
           + (f", {r.usdz}" if r.usdz else "") + f"); preview fit error {r.preview_fit_error:.1%}")
     return EXIT_OK
@@ -422,8 +480,9 @@ def cmd_device_simulate(args: argparse.Namespace) -> int:
         defects = Defects()
     get_model(material)  # an unknown material fails before anything is served
     seed = args.seed if args.seed is not None else seed
-    if args.noise is not None or args.outlier_rate is not None:
-        defects = replace(defects, **{k: v for k, v in (("noise", args.noise), ("outlier_rate", args.outlier_rate))
+    if args.noise is not None or args.outlier_rate is not None or args.jitter_deg is not None:
+        defects = replace(defects, **{k: v for k, v in (("noise", args.noise), ("outlier_rate", args.outlier_rate),
+                                                        ("jitter_deg", args.jitter_deg))
                                       if v is not None})
     truth = open(args.truth, "a", encoding="utf-8") if args.truth else None
     device = SimulatedDevice(material, seed, defects, truth)
@@ -504,6 +563,8 @@ def _add_device(sub) -> None:
     where.add_argument("--listen", type=_host_port, metavar="127.0.0.1:PORT", help="serve on a loopback TCP port")
     sim.add_argument("--noise", type=float, help="relative measurement noise (default: the preset's, else 0.01)")
     sim.add_argument("--outlier-rate", type=float, help="outliers per reading (default: the preset's, else 0.002)")
+    sim.add_argument("--jitter-deg", type=float,
+                     help="positioning jitter of both arms, deg (default: the preset's, else 0.03)")
     sim.add_argument("--fault-rate", type=float, default=0.0, help="link faults per reply")
     sim.add_argument("--stall", type=float, default=1.5, help="seconds a stalled reply is late (default 1.5)")
     sim.add_argument("--hangup-after", type=int, default=None, metavar="N", help="drop the link once after N replies")

@@ -13,7 +13,14 @@ angles are degrees and every key says so::
     phi_deg = 0.0
     planes_deg = [0.0, 90.0, 180.0, 270.0]                    # outgoing azimuths
 
-An ``[[incident]]`` entry may carry its own ``theta_o_deg``. An optional ``[device]``
+An ``[[incident]]`` entry may carry its own ``theta_o_deg``, and ``holes``: regions the
+detector skips (the sample holder in view, readings known to fail), each
+``{ phi_deg = [from, to], theta_o_deg = [low, high] }``, the azimuth range running
+counter-clockwise from ``from`` to ``to`` (it may wrap through 0)::
+
+    holes = [ { phi_deg = [200.0, 215.0], theta_o_deg = [30.0, 65.0] } ]
+
+``usd_brdf.device.irregular`` writes plans with uneven azimuths and holes like these. An optional ``[device]``
 table sets instrument settings (``integration_ms``, ``averages``); they are
 validated by the driver before the scan starts and are part of the digest. :func:`load_plan`
 expands the plan into ordered points (incident, then plane, then theta_o); a
@@ -93,6 +100,31 @@ def _angle(path: Path, where: str, v, lo: float, hi: float) -> float:
     return x
 
 
+def _holes(path: Path, where: str, spec) -> list[tuple[float, float, float, float]]:
+    if not isinstance(spec, list):
+        raise PlanError(f"{path}: {where}.holes must be a list of {{phi_deg, theta_o_deg}} tables, got {spec!r}")
+    holes = []
+    for j, hole in enumerate(spec):
+        at = f"{where}.holes[{j}]"
+        if not isinstance(hole, dict) or set(hole) != {"phi_deg", "theta_o_deg"}:
+            raise PlanError(f"{path}: {at} must be {{ phi_deg = [from, to], theta_o_deg = [low, high] }}, got {hole!r}")
+        for key, hi in (("phi_deg", 360.0), ("theta_o_deg", 90.0)):
+            if not isinstance(hole[key], list) or len(hole[key]) != 2:
+                raise PlanError(f"{path}: {at}.{key} must be a list of two numbers, got {hole[key]!r}")
+        phi = [_angle(path, f"{at}.phi_deg[{k}]", v, 0.0, 360.0) for k, v in enumerate(hole["phi_deg"])]
+        theta = [_angle(path, f"{at}.theta_o_deg[{k}]", v, 0.0, 90.0) for k, v in enumerate(hole["theta_o_deg"])]
+        if theta[1] < theta[0]:
+            raise PlanError(f"{path}: {at}.theta_o_deg = {theta}: high is below low")
+        holes.append((*phi, *theta))
+    return holes
+
+
+def _in_hole(phi_o: float, theta_o: float, hole: tuple[float, float, float, float]) -> bool:
+    """Whether (phi_o, theta_o), degrees, lies in ``hole``; its azimuth range may wrap through 0."""
+    start, stop, low, high = hole
+    return low <= theta_o <= high and (phi_o - start) % 360.0 <= (stop - start) % 360.0
+
+
 def parse_plan(text: str, path: Path) -> ScanPlan:
     try:
         doc = tomllib.loads(text)
@@ -114,9 +146,11 @@ def parse_plan(text: str, path: Path) -> ScanPlan:
             raise PlanError(f"{path}: {where}.planes_deg must be a non-empty list")
         planes = [_angle(path, f"{where}.planes_deg[{j}]", p, 0.0, 360.0) for j, p in enumerate(planes)]
         sweep = _sweep(path, where, inc.get("theta_o_deg", head.get("theta_o_deg")))
+        holes = _holes(path, where, inc.get("holes", []))
         for po in planes:
             for to in sweep:
-                geometry.append((ti, pi_, to, po))
+                if not any(_in_hole(po, to, hole) for hole in holes):
+                    geometry.append((ti, pi_, to, po))
         if len(geometry) > MAX_POINTS:
             raise PlanError(f"{path}: more than {MAX_POINTS} points")
     settings = doc.get("device", {})

@@ -13,6 +13,7 @@ A preset (``assets/materials/<name>.toml``) says which ground-truth model of
     outlier_rate = 0.002
     blind_spot_deg = 5.0
     saturation = 50.0                 # f cos(theta_i), 1/sr
+    jitter_deg = 0.03                 # positioning jitter of both arms, one standard deviation
 
 ``usd-brdf device simulate --preset FILE`` serves it.
 """

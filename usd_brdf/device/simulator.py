@@ -10,7 +10,8 @@ geometry, so measuring the same point twice gives the same reading (commands are
 idempotent), and an interrupted, resumed scan reads exactly what an uninterrupted
 one reads. Link faults draw from their own random stream.
 
-* positioning jitter: the arms reach the commanded angles plus N(0, 0.03 deg);
+* positioning jitter: the arms reach the commanded angles plus N(0, ``jitter_deg``), 0.03 deg
+  by default (real instruments: about 0.1 deg);
 * multiplicative noise N(0, ``noise``), reported as ``sigma``;
 * outliers at ``outlier_rate``: spikes (x 3 to 10) and drop-outs (x 0 to 0.1);
 * a blind spot within ``blind_spot_deg`` of retro-reflection, where the detector
@@ -52,6 +53,7 @@ class Defects:
     outlier_rate: float = 0.002
     blind_spot_deg: float = 5.0
     saturation: float = 50.0
+    jitter_deg: float = JITTER_DEG
 
 
 @dataclass
@@ -133,7 +135,7 @@ class SimulatedDevice:
     def _reached(self, arm) -> tuple[float, float]:
         theta, phi = getattr(self, arm)
         rng = self._rng(arm, theta, phi)
-        dt, dp = rng.normal(0.0, JITTER_DEG, 2)
+        dt, dp = rng.normal(0.0, self.defects.jitter_deg, 2)
         return (min(max(theta + dt, 0.0), 90.0), phi + dp)
 
     def _rng(self, *key) -> np.random.Generator:

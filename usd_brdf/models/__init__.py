@@ -26,6 +26,10 @@ MODELS: dict[str, Callable[[], BrdfModel]] = {
     "silk_lining": silk_lining,
     "cotton_shirt": cotton_shirt,
     "wool_suit": wool_suit,
+    # An isotropic coating like the real measured ones: a rough dielectric (GGX alpha 0.1,
+    # f0 0.04) over a dark red diffuse base; its values span about four decades.
+    "coating": lambda: SumModel((GGX(alpha_x=0.1, alpha_y=0.1, f0=0.04), Lambert(albedo=(0.12, 0.03, 0.02))),
+                                name="coating"),
 }
 
 

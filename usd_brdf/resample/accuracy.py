@@ -47,6 +47,24 @@ def held_out_error(table, model, incidents, n: int = 2000, seed: int = 0) -> np.
     return np.concatenate(errs)
 
 
+def last_station_error(table, model, samples, tol_deg: float = 1.0) -> np.ndarray:
+    """Relative errors of ``table`` at the valid samples within ``tol_deg`` of their
+    incident direction's highest theta_o (the scan's last station), against ``model``."""
+    from ..raw import Flag
+    from ..raw.structure import incident_directions
+
+    picks = []
+    for group in incident_directions(samples):
+        idx = group.index[(samples.flags[group.index] & Flag.excluded()) == 0]
+        if len(idx):
+            top = samples.theta_o[idx].max()
+            picks.append(idx[samples.theta_o[idx] >= top - np.radians(tol_deg)])
+    idx = np.concatenate(picks)
+    wi = spherical_to_direction(samples.theta_i[idx], samples.phi_i[idx])
+    wo = spherical_to_direction(samples.theta_o[idx], samples.phi_o[idx])
+    return relative_error(table.eval(wi, wo), model.eval(wi, wo)).ravel()
+
+
 def leave_one_out(measured: list[MeasuredIncident], model, n: int = 2000, seed: int = 0,
                   keep=lambda m: True, correspondence: str = "half-vector") -> np.ndarray:
     """Relative errors at each measured incident direction interpolated from all the others."""

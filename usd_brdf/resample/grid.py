@@ -45,7 +45,7 @@ def parse_grid(spec: str | os.PathLike) -> tuple[str, tuple[Axis, ...]]:
         if not sep:
             raise GridError(f"grid {text!r}: expected name=start:stop:step, found {part!r}")
         entries[name.strip()] = rng.strip()
-    return _build(entries, f"grid {text!r}")
+    return build_grid(entries, f"grid {text!r}")
 
 
 def _from_toml(path: Path) -> tuple[str, tuple[Axis, ...]]:
@@ -56,10 +56,12 @@ def _from_toml(path: Path) -> tuple[str, tuple[Axis, ...]]:
     grid = doc.get("grid")
     if not isinstance(grid, dict):
         raise GridError(f"{path}: expected a [grid] table, found keys {sorted(doc)}")
-    return _build(grid, str(path))
+    return build_grid(grid, str(path))
 
 
-def _build(entries: dict, where: str) -> tuple[str, tuple[Axis, ...]]:
+def build_grid(entries: dict, where: str = "grid") -> tuple[str, tuple[Axis, ...]]:
+    """``(parameterization, axes)`` from axis entries as a ``[grid]`` TOML table holds them
+    (a spec string, a ``{start, stop, step}`` table or a list of degrees per axis)."""
     names = tuple(entries)
     param_name = next((p for axes, p in _BY_AXES.items() if sorted(axes) == sorted(names)), None)
     if param_name is None:

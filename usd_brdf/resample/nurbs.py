@@ -20,11 +20,14 @@ docs/resampling.md for the measured difference). The steps:
    ``s = m``, the expected weighted residual of ``m`` points with that noise
    (Dierckx's rule), so the smoothing comes from the noise level.
 3. **Loft.** Each curve is read at common theta_o stations from 0 to 90 deg. Beyond
-   a run's last sample, a station takes its radius from the runs that do reach it
-   (periodic linear interpolation in azimuth), or, where none does (grazing angles
-   beyond the whole scan), the run's last radius is held along its plane; the stations are interpolated by a cubic B-spline in theta_o and
-   then a periodic cubic B-spline across the runs' azimuths: a surface closed in
-   phi_o whose first row of control points is the pole, so it is correct through it.
+   a run's last sample and inside its holes (gaps wider than 1.5 scan steps), the run
+   keeps its own end radii plus the rise that the runs covering the station show from
+   there (:func:`_fill_uncovered`), or, where none does (grazing angles beyond the
+   whole scan), its end radius is held along its plane. The stations are interpolated
+   by a cubic B-spline in theta_o and then a periodic cubic B-spline across the runs'
+   azimuths: a surface closed in phi_o whose first row of control points is the pole,
+   so it is correct through it. Between runs the surface is bounded by the curves
+   around it (:meth:`Lofted.bound`).
 4. **Rays.** For every outgoing grid direction ``d``, Embree brackets the hit of the
    ray ``t d`` on a tessellation, Newton's method refines it on the exact surface,
    and the hit distance ``t`` is the radius, so ``f = r^-1(t)``.
@@ -53,6 +56,11 @@ POLE_WEIGHT = 100.0            # the pole point's weight, relative to the heavie
 POLE_RADIUS_DEG = 15.0         # without opposite runs, samples within this of the pole fix its radius
 MIN_ARC = 4                    # samples per half of a diameter through the pole
 STATION_DEG = 1.0              # theta_o spacing of the loft's stations (finer if the scan is)
+MAX_LOG_RADIUS = 700.0         # exp(700) is near float64's top: inverse() stays finite
+MERGE_STEPS = 0.25             # samples of a run closer than this many scan steps in theta_o are merged
+GAP_STEPS = 1.5                # a run's samples farther apart than this many scan steps leave a hole
+END_TOLERANCE_DEG = 0.5        # a station this close to a run's sample is covered by it (jitter)
+ENVELOPE_MARGIN = 1.0          # the loft may leave the curves' local range by at most that range again
 
 
 @dataclass(frozen=True)
@@ -66,7 +74,9 @@ class Radius:
         return f if self.kind == "linear" else np.log1p(np.maximum(f, 0.0) / self.scale)
 
     def inverse(self, r):
-        return np.maximum(r, 0.0) if self.kind == "linear" else self.scale * np.expm1(np.maximum(r, 0.0))
+        if self.kind == "linear":
+            return np.maximum(r, 0.0)
+        return self.scale * np.expm1(np.clip(r, 0.0, MAX_LOG_RADIUS))     # never overflows to inf
 
     def slope(self, f):
         """dr/df, to carry sigma through the radius."""
@@ -82,6 +92,29 @@ class Lofted:
     P: np.ndarray
     radius: Radius
     fit_chi2: float              # mean weighted squared residual of the curve fits (~1 for noise-level fits)
+    phi: np.ndarray              # (runs,) the runs' azimuths, sorted
+    stations: np.ndarray         # (stations,) theta_o of the loft's stations
+    rho: np.ndarray              # (runs, stations) the curves' radii at the stations
+
+    def envelope(self, wo: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The lowest and highest radius of the curves around each direction ``wo`` (N, 3):
+        the two runs bracketing its azimuth, each at the two stations bracketing its
+        theta_o. Between runs the surface is held near this range (:meth:`bound`)."""
+        theta = np.arccos(np.clip(wo[:, 2], -1.0, 1.0))
+        phi = np.mod(np.arctan2(wo[:, 1], wo[:, 0]), 2.0 * np.pi)
+        k1 = np.searchsorted(self.phi, phi) % len(self.phi)
+        k0 = (k1 - 1) % len(self.phi)
+        j0 = np.clip(np.searchsorted(self.stations, theta, side="right") - 1, 0, len(self.stations) - 2)
+        corners = np.stack([self.rho[k, j] for k in (k0, k1) for j in (j0, j0 + 1)])
+        return corners.min(axis=0), corners.max(axis=0)
+
+    def bound(self, t: np.ndarray, wo: np.ndarray) -> np.ndarray:
+        """Ray distances ``t`` held inside the :meth:`envelope` widened by ENVELOPE_MARGIN times
+        its width: a highlight between two planes survives, ringing of the cubic loft across
+        unevenly spaced planes does not."""
+        lo, hi = self.envelope(wo)
+        margin = ENVELOPE_MARGIN * (hi - lo)
+        return np.clip(t, lo - margin, hi + margin)
 
 
 def resample_incident(scan: IncidentScan, wo: np.ndarray, radius: str = "log") -> tuple[np.ndarray, dict]:
@@ -97,7 +130,7 @@ def resample_incident(scan: IncidentScan, wo: np.ndarray, radius: str = "log") -
                             f"phi_i={np.degrees(scan.phi_i):.1f} deg: the NURBS method needs 3 runs "
                             f"with >= 4 valid samples, found {len(scan.runs)}")
     out = np.empty((len(wo), scan.values.shape[1]))
-    diag = {"fit_chi2": [], "converged": []}
+    diag = {"fit_chi2": [], "converged": [], "bounded": []}
     n_u, n_v = 4 * len(scan.runs), 2 * len(_stations(scan))
     for c in range(scan.values.shape[1]):
         if not np.any(scan.values[:, c] > 0):      # a black channel: no lobe to loft
@@ -106,7 +139,9 @@ def resample_incident(scan: IncidentScan, wo: np.ndarray, radius: str = "log") -
             continue
         surf = loft_channel(scan, c, radius)
         t, ok = intersect_rays(surf.tu, surf.tv, surf.P, K, wo, n_u, n_v)
-        out[:, c] = surf.radius.inverse(t)
+        bounded = surf.bound(t, wo)
+        diag["bounded"].append(float(np.mean(bounded != t)))
+        out[:, c] = surf.radius.inverse(bounded)
         diag["fit_chi2"].append(surf.fit_chi2)
         diag["converged"].append(float(ok.mean()))
     return out, diag
@@ -121,18 +156,20 @@ def loft_channel(scan: IncidentScan, c: int, radius: str = "log") -> Lofted:
     sigma_r = np.maximum(sigma * rad.slope(f), 1e-12)
     r_pole = _pole_radius(scan, r, sigma_r)
     stations = _stations(scan)
-    rows, chi2, last = [], [], []
+    rows, chi2 = [], []
     for run in scan.runs:
-        pts, x2, end = _run_curve(scan, run, r, sigma_r, r_pole, stations)
+        pts, x2 = _run_curve(scan, run, r, sigma_r, r_pole, stations)
         rows.append(pts)
         chi2.append(x2)
-        last.append(end)
-    Q = _fill_short_runs(np.stack(rows), stations, np.array(last), np.array([run.phi_o for run in scan.runs]))
+    Q = _fill_uncovered(np.stack(rows), stations, run_coverage(scan, stations),
+                        np.array([run.phi_o for run in scan.runs]))
     along = make_interp_spline(stations, Q, k=K, axis=1)
     C = np.moveaxis(along.c, 0, 1)                       # (runs, n_v, 3)
     tu, M = _periodic_operator(tuple(run.phi_o for run in scan.runs))
     P = np.einsum("nr,rjc->njc", M, C)
-    return Lofted(tu, np.ascontiguousarray(along.t), np.ascontiguousarray(P), rad, float(np.mean(chi2)))
+    phi = np.array([run.phi_o for run in scan.runs])
+    return Lofted(tu, np.ascontiguousarray(along.t), np.ascontiguousarray(P), rad, float(np.mean(chi2)),
+                  phi, stations, np.linalg.norm(Q, axis=2))
 
 
 @lru_cache(maxsize=64)
@@ -149,22 +186,66 @@ def _periodic_operator(phi: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(across.t), np.ascontiguousarray(across.c)
 
 
-def _fill_short_runs(Q: np.ndarray, stations: np.ndarray, last: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """Stations beyond a run's last sample, taken from the runs that reach them.
+def run_coverage(scan: IncidentScan, stations: np.ndarray) -> np.ndarray:
+    """Which stations each run's own samples cover: ``(runs, stations)`` booleans.
 
-    ``Q`` is (runs, stations, 3). Where some runs reach a station and others stop
-    short of it, the short runs' radius there is interpolated (periodic, linear in
-    azimuth) from the runs that reach it; where no run reaches it, each run keeps
-    its own radius held from its last sample.
+    A station is covered when it lies between two consecutive samples of the run (the
+    pole counts as a sample of every run) no more than :data:`GAP_STEPS` scan steps
+    apart, or within :data:`END_TOLERANCE_DEG` of one (positioning jitter at a run's
+    ends). Stations in wider gaps (holes) and beyond the last sample are not covered.
     """
-    covered = stations[None, :] <= last[:, None] + 1e-9
+    limit = GAP_STEPS * scan.theta_step
+    tol = np.radians(END_TOLERANCE_DEG)
+    out = np.zeros((len(scan.runs), len(stations)), dtype=bool)
+    for k, run in enumerate(scan.runs):
+        theta = np.unique(np.concatenate([[0.0], scan.theta_o[run.index]]))
+        near = np.min(np.abs(stations[:, None] - theta[None, :]), axis=1) <= tol
+        j = np.clip(np.searchsorted(theta, stations, side="right") - 1, 0, len(theta) - 1)
+        inside = (j < len(theta) - 1) & (theta[np.minimum(j + 1, len(theta) - 1)] - theta[j] <= limit)
+        out[k] = near | inside
+    return out
+
+
+def _fill_uncovered(Q: np.ndarray, stations: np.ndarray, covered: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Stations a run does not cover (holes, beyond its last sample), from the run's own
+    ends and the shape of the runs that do cover them.
+
+    ``Q`` is (runs, stations, 3). Inside a hole from station ``a`` to station ``b`` (the
+    covered stations around it), the radius is ``rho(a) + rise(a -> theta)`` blended
+    linearly in theta with ``rho(b) + rise(b -> theta)``, where ``rise`` is the change the
+    covering runs show (periodic linear interpolation in azimuth between the nearest
+    covering runs on either side); beyond the last covered station only the first term
+    is used. So a run is continuous where its samples stop and takes the shape of its
+    neighbours, never their level. Where no run covers a station (grazing angles beyond
+    the whole scan, a hole every run shares), the run's own curve (or its end radius,
+    held) stays.
+    """
     Q = Q.copy()
     rho = np.linalg.norm(Q, axis=2)
-    for j in np.flatnonzero(~covered.all(axis=0) & covered.any(axis=0)):
-        have = covered[:, j]
-        miss = ~have
-        rho_j = np.interp(phi[miss], phi[have], rho[have, j], period=2.0 * np.pi)
-        Q[miss, j] = rho_j[:, None] * spherical_to_direction(np.full(miss.sum(), stations[j]), phi[miss])
+    out = rho.copy()
+    for k in range(len(Q)):
+        for j in np.flatnonzero(~covered[k]):
+            have = covered[:, j]
+            left = np.flatnonzero(covered[k, :j])
+            right = np.flatnonzero(covered[k, j + 1:]) + j + 1
+            if not have.any():
+                if not len(right) and len(left):
+                    out[k, j] = rho[k, left[-1]]        # beyond everything: the end radius held
+                continue
+            ends = [(a, 1.0) for a in left[-1:]] + [(b, 1.0) for b in right[:1]]
+            if len(ends) == 2:
+                (a, _), (b, _) = ends
+                w_b = (stations[j] - stations[a]) / (stations[b] - stations[a])
+                ends = [(a, 1.0 - w_b), (b, w_b)]
+            value = 0.0
+            for anchor, weight in ends:
+                rise = rho[have, j] - rho[have, anchor]
+                value += weight * (rho[k, anchor] + np.interp(phi[k], phi[have], rise, period=2.0 * np.pi))
+            out[k, j] = max(value, 0.0)
+    changed = out != rho
+    theta = np.broadcast_to(stations, rho.shape)
+    phis = np.broadcast_to(phi[:, None], rho.shape)
+    Q[changed] = out[changed][:, None] * spherical_to_direction(theta[changed], phis[changed])
     return Q
 
 
@@ -194,8 +275,11 @@ def _pole_radius(scan: IncidentScan, r: np.ndarray, sigma_r: np.ndarray) -> floa
         if len(idx) < 2 * MIN_ARC:
             continue
         order = np.argsort(s_arc, kind="stable")
-        s_arc, idx = _strictly_increasing(s_arc[order]), idx[order]
-        spline = UnivariateSpline(s_arc, r[idx], w=1.0 / sigma_r[idx], k=K, s=float(len(idx)))
+        s_arc, r_arc, w_arc = merge_stations(s_arc[order], r[idx[order], None], 1.0 / sigma_r[idx[order]],
+                                             MERGE_STEPS * scan.theta_step)
+        if len(s_arc) <= K:
+            continue
+        spline = UnivariateSpline(s_arc, r_arc[:, 0], w=w_arc, k=K, s=float(len(s_arc)))
         estimates.append(float(spline(0.0)))
     if estimates:
         return float(max(np.median(estimates), 0.0))
@@ -227,14 +311,17 @@ def _pole_quadric(scan: IncidentScan, r: np.ndarray, sigma_r: np.ndarray) -> flo
 
 
 def _run_curve(scan: IncidentScan, run, r, sigma_r, r_pole: float, stations: np.ndarray):
-    """The run's smoothing curve read at ``stations``: ``(len(stations), 3)``, its chi^2, its last theta_o."""
+    """The run's smoothing curve read at ``stations``: ``(len(stations), 3)``, and its chi^2; beyond
+    its last sample its end radius is held (:func:`_fill_uncovered` replaces that where it can)."""
     idx = run.index
     theta = scan.theta_o[idx]
     keep = theta > np.radians(1.0)            # samples at the pole already fixed the pole point
     idx, theta = idx[keep], theta[keep]
-    theta = _strictly_increasing(theta)
-    pts = r[idx, None] * scan.wo[idx]
-    w = 1.0 / sigma_r[idx]
+    theta, pts, w = merge_stations(theta, r[idx, None] * scan.wo[idx], 1.0 / sigma_r[idx],
+                                   MERGE_STEPS * scan.theta_step)
+    if len(theta) < K:
+        raise ResampleError(f"run phi_o={np.degrees(run.phi_o):.1f} deg: {len(theta)} distinct theta_o stations, "
+                            f"a cubic curve needs {K} besides the pole")
     u = np.concatenate([[0.0], theta])
     xyz = np.concatenate([[[0.0, 0.0, r_pole]], pts]).T
     weights = np.concatenate([[POLE_WEIGHT * w.max()], w])
@@ -252,13 +339,20 @@ def _run_curve(scan: IncidentScan, run, r, sigma_r, r_pole: float, stations: np.
         hold = np.linalg.norm(end)
         beyond = stations[~inside]
         out[~inside] = hold * spherical_to_direction(beyond, np.full_like(beyond, run.phi_o))
-    return out, float(fp) / m, float(last)
+    return out, float(fp) / m
 
 
-def _strictly_increasing(theta: np.ndarray) -> np.ndarray:
-    """Jittered duplicates nudged apart by 1e-6 rad so FITPACK accepts the parameter."""
-    out = theta.copy()
-    for i in range(1, len(out)):
-        if out[i] <= out[i - 1]:
-            out[i] = out[i - 1] + 1e-6
-    return out
+def merge_stations(u: np.ndarray, values: np.ndarray, w: np.ndarray, tol: float):
+    """Samples of a curve (sorted parameter ``u``, ``values`` (n, d), weights ``w`` = 1/sigma)
+    closer than ``tol`` in ``u`` merged into one: their weighted mean (weights w^2), with
+    weight ``sqrt(sum w^2)``. Repeated readings and runs merged from planes a fraction of a
+    degree apart give such near-duplicates; a spline forced through each of them rings."""
+    u, values, w = np.asarray(u, dtype=np.float64), np.asarray(values, dtype=np.float64), np.asarray(w, dtype=np.float64)
+    if len(u) == 0:
+        return u, values, w
+    group = np.concatenate([[0], np.cumsum(np.diff(u) > tol)])
+    w2 = w * w
+    total = np.bincount(group, w2)
+    u_out = np.bincount(group, w2 * u) / total
+    v_out = np.stack([np.bincount(group, w2 * values[:, d]) for d in range(values.shape[1])], axis=1) / total[:, None]
+    return u_out, v_out, np.sqrt(total)

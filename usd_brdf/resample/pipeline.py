@@ -22,9 +22,11 @@ from ..frames import spherical_to_direction
 from ..raw import RawSamples
 from ..table import Axis, BrdfTable
 from . import nurbs, scattered
+from .advice import grid_advice
 from .diagnostics import diagnostics
 from .incident import IncidentInterpolator, MeasuredIncident, choose_correspondence
 from .scan import IncidentScan, prepare_scan
+from .symmetry import half_hemisphere, mirror_isotropic
 
 METHODS: dict[str, Callable] = {"nurbs": nurbs.resample_incident, "scattered": scattered.resample_incident}
 ANISOTROPIC, ISOTROPIC = "incidentOutgoing", "incidentOutgoingIsotropic"
@@ -32,13 +34,21 @@ ANISOTROPIC, ISOTROPIC = "incidentOutgoing", "incidentOutgoingIsotropic"
 
 def resample(samples: RawSamples, parameterization: str, axes: tuple[Axis, ...], method: str = "nurbs",
              radius: str = "log", workers: int | None = None, progress: bool | None = False,
-             where: str = "raw samples") -> BrdfTable:
-    """The table of ``samples`` on ``axes`` (see the module docstring); ``progress`` shows tqdm bars."""
+             where: str = "raw samples", isotropic: str = "auto") -> BrdfTable:
+    """The table of ``samples`` on ``axes`` (see the module docstring); ``progress`` shows tqdm bars.
+
+    ``isotropic``: "yes" treats the material as isotropic (the scan is completed by its
+    mirror image about each plane of incidence, :mod:`.symmetry`), "no" never does, and
+    "auto" does when the grid is isotropic or the scan covers one half of the outgoing
+    hemisphere only; ``provenance["resample"]["isotropy"]`` records which and why.
+    """
     if method not in METHODS:
         raise ResampleError(f"method: expected one of {sorted(METHODS)}, found {method!r}")
     if parameterization not in (ANISOTROPIC, ISOTROPIC):
         raise ResampleError(f"grid: expected {ANISOTROPIC} or {ISOTROPIC}, found {parameterization}")
+    samples, isotropy = complete_isotropic(samples, parameterization, isotropic)
     scans = prepare_scan(samples, where)
+    advice = grid_advice(scans, parameterization, axes, len(samples.channels))
     workers = max(1, int(workers or os.cpu_count() or 1))
     measured, fit = measure_incidents(scans, parameterization, axes, method, radius, workers, progress)
     correspondence, loo = choose_correspondence(measured)
@@ -46,15 +56,41 @@ def resample(samples: RawSamples, parameterization: str, axes: tuple[Axis, ...],
     values, conf = fill_table(interp, parameterization, axes, workers, progress)
     table = BrdfTable(parameterization, axes, values, samples.channels, samples.color_space, confidence=conf,
                       provenance={"raw": dict(samples.provenance)})
-    info = {"method": method, "radius": radius,
+    info = {"method": method, "radius": radius, "isotropy": isotropy, "grid_advice": advice,
             "incident_interpolation": {"weights": "bilinear in theta_i, phi_i", "correspondence": correspondence,
                                        "self_leave_one_out_score": loo},
             **_inputs(samples, scans), **fit, **diagnostics(table, scans)}
     return table.replace(provenance={**table.provenance, "resample": info})
 
 
+ISOTROPY = ("auto", "yes", "no")
+
+
+def complete_isotropic(samples: RawSamples, parameterization: str, isotropic: str) -> tuple[RawSamples, dict]:
+    """``samples``, completed by their mirror images when the material is taken as
+    isotropic (see :func:`resample`), and the record of that decision."""
+    if isotropic not in ISOTROPY:
+        raise ResampleError(f"isotropic: expected one of {ISOTROPY}, found {isotropic!r}")
+    half = half_hemisphere(samples)
+    if isotropic == "yes":
+        reason = "declared (--isotropic yes)"
+    elif isotropic == "no":
+        reason = None
+    elif parameterization == ISOTROPIC:
+        reason = "the grid is isotropic"
+    elif half:
+        reason = "detected: every incident direction was measured over one half of the outgoing hemisphere"
+    else:
+        reason = None
+    if reason is None:
+        return samples, {"isotropic": False, "half_hemisphere": half, "mirrored_samples": 0}
+    completed, added = mirror_isotropic(samples)
+    return completed, {"isotropic": True, "reason": reason, "half_hemisphere": half, "mirrored_samples": added}
+
+
 def _inputs(samples: RawSamples, scans: list[IncidentScan]) -> dict:
-    return {"samples": len(samples), "samples_used": int(sum(len(s.wo) for s in scans)),
+    mirrored = int(samples.provenance.get("mirrored_samples", 0))
+    return {"samples": len(samples) - mirrored, "samples_used": int(sum(len(s.wo) for s in scans)),
             "samples_excluded": int(sum(s.n_excluded for s in scans)), "incident_directions": len(scans),
             "runs": int(sum(len(s.runs) for s in scans))}
 
@@ -69,30 +105,74 @@ def outgoing_grid(parameterization: str, axes: tuple[Axis, ...], phi_i: float) -
 
 
 def measure_incidents(scans: list[IncidentScan], parameterization, axes, method, radius, workers, progress):
-    """Every measured incident direction read on its outgoing grid, with fit diagnostics."""
-    run = METHODS[method]
+    """Every measured incident direction read on its outgoing grid, with fit diagnostics
+    (and the regions that fell back to the baseline, :func:`read_incident`)."""
 
     def one(scan: IncidentScan) -> tuple[MeasuredIncident, dict]:
         theta_o, phi_o = outgoing_grid(parameterization, axes, scan.phi_i)
         t, p = np.meshgrid(theta_o, phi_o, indexing="ij")
         wo = spherical_to_direction(t.ravel(), p.ravel())
-        f, diag = run(scan, wo, radius)
-        if not np.all(np.isfinite(f)):
-            raise ResampleError(f"incident theta_i={np.degrees(scan.theta_i):.1f} deg: {method} produced non-finite values")
+        f, diag = read_incident(scan, wo, method, radius)
         shape = (len(theta_o), len(phi_o))
-        m = MeasuredIncident(scan.theta_i, scan.phi_i, theta_o, phi_o,
-                             np.maximum(f, 0.0).reshape(*shape, -1), scan.confidence(wo).reshape(shape))
+        m = MeasuredIncident(scan.theta_i, scan.phi_i, theta_o, phi_o, f.reshape(*shape, -1),
+                             scan.confidence(wo).reshape(shape))
         return m, diag
 
     results = _map(one, scans, workers, progress, f"{method} per incident")
     measured = [m for m, _ in results]
     diags = [d for _, d in results]
-    fit = {}
-    if diags and "fit_chi2" in diags[0]:
-        chi2 = [x for d in diags for x in d["fit_chi2"]]
+    fit = {"fallback": [d["fallback"] for d in diags if "fallback" in d]}
+    chi2 = [x for d in diags for x in d.get("fit_chi2", [])]
+    if method == "nurbs":
         fit["curve_fit_chi2_mean"] = float(np.mean(chi2)) if chi2 else None
-        fit["newton_converged"] = float(np.mean([x for d in diags for x in d["converged"]]))
+        fit["newton_converged"] = float(np.mean([x for d in diags for x in d.get("converged", [])] or [1.0]))
     return measured, fit
+
+
+#: No table value exceeds this many times the highest valid sample of its incident direction.
+BOUND_FACTOR = 10.0
+
+
+def read_incident(scan: IncidentScan, wo: np.ndarray, method: str, radius: str) -> tuple[np.ndarray, dict]:
+    """f at ``wo`` for one measured incident direction by ``method``: finite, >= 0, and at
+    most :data:`BOUND_FACTOR` times the direction's highest valid sample.
+
+    Where the NURBS method cannot loft the direction (too few runs, FITPACK refuses the
+    data) or yields non-finite values, the scattered baseline is used instead, for the
+    whole direction or for the non-finite outgoing directions only, and the diagnostics
+    get ``fallback``: the incident direction (degrees), the reason and the fraction of
+    outgoing directions it covers. Values the baseline cannot give either take the
+    nearest valid sample's.
+    """
+    where = f"theta_i={np.degrees(scan.theta_i):.1f} phi_i={np.degrees(scan.phi_i):.1f} deg"
+    try:
+        f, diag = METHODS[method](scan, wo, radius)
+        f, reason = np.array(f, dtype=np.float64), None
+    except (ResampleError, ValueError, np.linalg.LinAlgError) as e:     # FITPACK and LAPACK refusals too
+        if method == "scattered":
+            raise ResampleError(f"incident {where}: the scattered baseline failed: {e}") from None
+        f, diag, reason = np.full((len(wo), scan.values.shape[1]), np.nan), {}, str(e).split(": ", 1)[-1]
+    bad = ~np.all(np.isfinite(f), axis=1)
+    if method != "scattered" and bad.any():
+        base, _ = scattered.resample_incident(scan, wo[bad], radius)
+        f[bad] = base
+        diag["fallback"] = {"incident_deg": [round(float(np.degrees(scan.theta_i)), 2),
+                                             round(float(np.degrees(scan.phi_i)), 2)],
+                            "reason": reason or f"{method} gave non-finite values",
+                            "fraction": round(float(bad.mean()), 4), "where": where}
+    still = ~np.isfinite(f)
+    if still.any():
+        f[still] = nearest_sample_values(scan, wo)[still]
+    top = BOUND_FACTOR * np.max(scan.values, axis=0)
+    return np.clip(f, 0.0, top[None, :]), diag
+
+
+def nearest_sample_values(scan: IncidentScan, wo: np.ndarray) -> np.ndarray:
+    """The value of the nearest valid sample to each direction ``wo`` (N, 3): ``(N, C)``."""
+    from scipy.spatial import cKDTree
+
+    _, k = cKDTree(scan.wo).query(np.asarray(wo, dtype=np.float64), k=1)
+    return scan.values[k]
 
 
 def fill_table(interp: IncidentInterpolator, parameterization: str, axes, workers, progress):

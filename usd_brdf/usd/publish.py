@@ -44,6 +44,7 @@ class Published:
     version: int
     preview_fit_error: float
     usdz: Path | None
+    energy: object = None        # usd_brdf.table.energy.EnergyCheck of the table
 
 
 def publish(table_path: str | os.PathLike, name: str, out_dir: str | os.PathLike, version: int | None = None,
@@ -53,6 +54,7 @@ def publish(table_path: str | os.PathLike, name: str, out_dir: str | os.PathLike
     from pxr import Sdf
 
     from ..models.preview import fit_preview
+    from ..table.energy import check_energy
     from ..table.formats import read_table
 
     table_path = Path(table_path)
@@ -93,7 +95,7 @@ def publish(table_path: str | os.PathLike, name: str, out_dir: str | os.PathLike
     root_layer = root / f"{name}.usda"
     write_bytes_atomic(root_layer, root_layer_text(name, versions, max(versions)).encode())
     return Published(root_layer, root / tag / f"{name}.usda", version, fit.error,
-                     root / tag / f"{name}.usdz" if usdz else None)
+                     root / tag / f"{name}.usdz" if usdz else None, check_energy(table))
 
 
 def existing_versions(root: Path) -> list[int]:

@@ -7,8 +7,9 @@ Project rules, per prim: ``schema-registered`` (MeasuredBrdfAPI is known to USD)
 ``table-resolves`` (the file exists), ``table-inside-root`` (its real path, symlinks
 followed, lies under the folder of the layer that authors it), ``table-header`` (the
 file reads as a table; its provenance agrees with the schema's), ``preview-fallback``
-(the universal surface is a UsdPreviewSurface) and ``provenance`` (where a table was
-resampled, the raw digest and sample name are there). When the file is a material
+(the universal surface is a UsdPreviewSurface), ``energy-conservation`` (a warning
+when the table's directional albedo exceeds 1 + 0.02, :mod:`usd_brdf.table.energy`)
+and ``provenance`` (where a table was resampled, the raw digest and sample name are there). When the file is a material
 asset (its defaultPrim has the API), ``asset-inside-root`` checks every asset path of
 every layer it composes with :func:`usd_brdf.usd.paths.escapes`. Composition errors come from
 UsdValidation's ``CompositionErrorTest``. Findings are errors or warnings.
@@ -137,9 +138,17 @@ def _header(prim, where: str, path: Path) -> list[Finding]:
         table = read_table(path)
     except UsdBrdfError as exc:
         return [Finding("error", where, "table-header", str(exc))]
+    from ..table.energy import TOLERANCE, check_energy
+
+    out = []
     method = prim.GetAttribute("usdBrdf:provenance:resampleMethod").Get()
     recorded = table.provenance.get("resample", {}).get("method")
     if recorded and method != recorded:
-        return [Finding("warning", where, "table-header", f"the table was made by {recorded}, the material says "
-                                                          f"{method}")]
-    return []
+        out.append(Finding("warning", where, "table-header", f"the table was made by {recorded}, the material says "
+                                                             f"{method}"))
+    energy = check_energy(table)
+    if energy.gains:
+        out.append(Finding("warning", where, "energy-conservation",
+                           f"{path.name}: directional albedo reaches {energy.worst:.3f} (above 1 + {TOLERANCE:g}) "
+                           f"at {energy.where()}"))
+    return out

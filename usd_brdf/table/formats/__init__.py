@@ -53,11 +53,40 @@ def read_table(path: str | os.PathLike, format: str | None = None) -> BrdfTable:
     return READERS[fmt](path)
 
 
-def write_table(table: BrdfTable, path: str | os.PathLike, format: str | None = None) -> None:
-    """Write a table file of any known format, atomically."""
-    WRITERS[format_of(path, format)](table, Path(path))
+#: Formats that store isotropic BRDFs only (and the parameterization they hold).
+ISOTROPIC_FORMATS = {"merl": "halfDifferenceIsotropic", "mbsdf": "incidentOutgoingIsotropic"}
 
 
-__all__ = ["read_table", "write_table", "format_of", "READERS", "WRITERS", "EXTENSIONS",
+def write_table(table: BrdfTable, path: str | os.PathLike, format: str | None = None,
+                isotropize: bool = False) -> None:
+    """Write a table file of any known format, atomically.
+
+    An anisotropic table is refused by an isotropic format (:func:`refuse_isotropizing`)
+    and nothing is written, unless ``isotropize`` accepts its azimuthal average.
+    """
+    fmt = format_of(path, format)
+    if not isotropize:
+        refuse_isotropizing(table, path, fmt)
+    WRITERS[fmt](table, Path(path))
+
+
+def refuse_isotropizing(table: BrdfTable, path: str | os.PathLike, fmt: str) -> None:
+    """Raise when ``fmt`` stores isotropic BRDFs only (MERL, ``.mbsdf``) and ``table`` is
+    anisotropic (:func:`usd_brdf.table.isotropy.is_anisotropic`), stating the loss: the
+    median and p95 relative difference between the table and its azimuthal average."""
+    from ..isotropy import is_anisotropic, isotropy_loss
+
+    if fmt not in ISOTROPIC_FORMATS:
+        return
+    loss = isotropy_loss(table)
+    if is_anisotropic(loss):
+        raise TableFormatError(
+            f"{path}: {fmt} stores isotropic BRDFs ({ISOTROPIC_FORMATS[fmt]}) and this {table.parameterization} "
+            f"table is anisotropic: its azimuthal average differs by {loss['median']:.1%} median, "
+            f"{loss['p95']:.1%} p95; pass --isotropize to write the average anyway")
+
+
+__all__ = ["read_table", "write_table", "format_of", "READERS", "WRITERS", "EXTENSIONS", "ISOTROPIC_FORMATS",
+           "refuse_isotropizing",
            "read_table_exr", "write_table_exr", "read_table_merl", "write_table_merl",
            "read_table_mbsdf", "write_table_mbsdf"]

@@ -163,10 +163,12 @@ def write_table_mbsdf(table: BrdfTable, path: str | os.PathLike, res: tuple[int,
     path = Path(path)
     if len(table.channels) not in (1, 3):
         raise TableFormatError(f"{path}: mbsdf stores 1 or 3 channels; table has {len(table.channels)}")
+    source = table.parameterization
     if not _is_mbsdf_grid(table):
         table = table.resampled(PARAMETERIZATION, mbsdf_axes(*res))
     if table.confidence is not None:
-        warnings.warn(f"{path}: mbsdf has no confidence channel; confidence dropped", stacklevel=2)
+        warnings.warn(f"{path}: mbsdf ({PARAMETERIZATION}) has no confidence channel; the confidence of the "
+                      f"{source} table dropped", stacklevel=2)
     res_theta, _, res_phi = table.shape
     kind = 1 if len(table.channels) == 3 else 0
     block = np.array([kind, res_theta, res_phi], dtype="<u4").tobytes()

@@ -84,13 +84,15 @@ def write_table_merl(table: BrdfTable, path: str | os.PathLike) -> None:
     path = Path(path)
     if tuple(table.channels) != ("R", "G", "B"):
         raise TableFormatError(f"{path}: MERL stores R, G, B; table has channels {list(table.channels)}")
+    source = table.parameterization
     if not _is_merl_grid(table):
         table = table.resampled(PARAMETERIZATION, merl_axes())
     values = table.values.astype(np.float64) / SCALE
     if table.confidence is not None:
         conf = table.confidence
         if np.any((conf > 0.0) & (conf < 1.0)):
-            warnings.warn(f"{path}: MERL has no confidence channel; fractional confidence dropped", stacklevel=2)
+            warnings.warn(f"{path}: MERL ({PARAMETERIZATION}) has no confidence channel; the fractional confidence "
+                          f"of the {source} table dropped (confidence 0 is written as -1)", stacklevel=2)
         values[conf == 0.0] = -1.0
     dims = np.array(table.shape, dtype="<i4")
     planes = np.ascontiguousarray(np.moveaxis(values, -1, 0), dtype="<f8")
