@@ -1,0 +1,171 @@
+"""Bounded, checked reading of the small files people hand the tools.
+
+Every text or binary input (CSV, raw ``.npz``, edit lists, plans, presets,
+thresholds) is opened through :func:`open_regular`: only a regular file is read
+(a FIFO, a directory, a device such as ``/dev/zero`` or a socket is refused at once,
+never blocked on), and never more than a documented number of bytes. JSON goes
+through :func:`loads_json`, which refuses deep nesting, huge integers and
+non-finite numbers before Python's parser can raise ``RecursionError``,
+``ValueError`` or ``OverflowError``; TOML through :func:`loads_toml`. Each failure
+is the caller's error class (a :class:`usd_brdf.errors.UsdBrdfError`) with one
+line naming the file and what it is.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import re
+import stat
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Default byte limit of a text input (edit list, plan, preset, thresholds): 64 MiB.
+MAX_TEXT_BYTES = 1 << 26
+#: Deepest JSON nesting accepted (an edit list needs 4, table metadata 3).
+MAX_JSON_DEPTH = 64
+#: Longest JSON integer, in digits (int64 needs 19).
+MAX_JSON_INT_DIGITS = 64
+
+_KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
+
+def file_kind(mode: int) -> str:
+    """'a directory', 'a FIFO', ... for a ``st_mode`` that is not a regular file."""
+    return next((name for test, name in _KINDS if test(mode)), "not a regular file")
+
+
+def open_regular(path: str | os.PathLike, what: str, error: type[Exception],
+                 limit_bytes: int | None = None) -> io.BufferedReader:
+    """``path`` opened for binary reading, after checking it is a regular file of at most
+    ``limit_bytes`` bytes. ``O_NONBLOCK`` + ``fstat`` on the opened descriptor: a FIFO
+    never blocks, and what is checked is what is read."""
+    path = Path(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise error(f"{path}: {what} not found") from None
+    except OSError as e:
+        raise error(f"{path}: {what} cannot be opened: {e.strerror}") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise error(f"{path}: {what} is {file_kind(st.st_mode)}, not a regular file")
+        if limit_bytes is not None and st.st_size > limit_bytes:
+            raise error(f"{path}: {what} is {st.st_size} bytes, more than the limit of {limit_bytes}")
+        os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def read_regular_bytes(path: str | os.PathLike, what: str, error: type[Exception],
+                       limit_bytes: int = MAX_TEXT_BYTES) -> bytes:
+    """The bytes of a regular file of at most ``limit_bytes`` (re-checked while reading)."""
+    with open_regular(path, what, error, limit_bytes) as f:
+        data = f.read(limit_bytes + 1)
+    if len(data) > limit_bytes:
+        raise error(f"{path}: {what} grew past the limit of {limit_bytes} bytes while being read")
+    return data
+
+
+def read_regular_text(path: str | os.PathLike, what: str, error: type[Exception],
+                      limit_bytes: int = MAX_TEXT_BYTES, encoding: str = "utf-8") -> str:
+    """The text of a regular file; bytes that are not ``encoding`` are an error naming the offset."""
+    data = read_regular_bytes(path, what, error, limit_bytes)
+    try:
+        return data.decode(encoding)
+    except UnicodeDecodeError as e:
+        raise error(f"{path}: {what} is not {encoding.upper()} text (byte {e.start}: {data[e.start:e.start + 1]!r})") \
+            from None
+
+
+# --- JSON --------------------------------------------------------------------------
+
+_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.S)
+
+
+def json_depth(text: str) -> int:
+    """Deepest ``[``/``{`` nesting of a JSON text, outside strings (linear, no recursion)."""
+    bare = _STRING.sub("", text).encode("ascii", "ignore")
+    b = np.frombuffer(bare, dtype=np.uint8)
+    step = np.isin(b, (ord("["), ord("{"))).astype(np.int64) - np.isin(b, (ord("]"), ord("}")))
+    return int(np.cumsum(step).max()) if len(step) else 0
+
+
+class _Refused(Exception):
+    pass
+
+
+def _int(text: str) -> int:
+    digits = len(text.lstrip("-"))
+    if digits > MAX_JSON_INT_DIGITS:
+        raise _Refused(f"an integer of {digits} digits (limit {MAX_JSON_INT_DIGITS})")
+    return int(text)
+
+
+def _float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise _Refused(f"a number ({text[:40]}) that overflows a double")
+    return value
+
+
+def _constant(name: str):
+    raise _Refused(f"{name}, which is not JSON")
+
+
+def loads_json(text: str, where: str, error: type[Exception], max_depth: int = MAX_JSON_DEPTH) -> Any:
+    """``json.loads`` bounded: nesting over ``max_depth``, integers over
+    :data:`MAX_JSON_INT_DIGITS` digits, numbers that overflow, ``NaN`` and ``Infinity``
+    are refused as ``error(f"{where}: ...")``."""
+    depth = json_depth(text)
+    if depth > max_depth:
+        raise error(f"{where}: JSON nested {depth} deep, more than the limit of {max_depth}")
+    try:
+        return json.loads(text, parse_int=_int, parse_float=_float, parse_constant=_constant)
+    except _Refused as e:
+        raise error(f"{where}: holds {e}") from None
+    except json.JSONDecodeError as e:
+        raise error(f"{where}: not valid JSON ({e.msg} at line {e.lineno} column {e.colno})") from None
+    except (RecursionError, ValueError) as e:
+        raise error(f"{where}: not valid JSON ({e})") from None
+
+
+# --- TOML --------------------------------------------------------------------------
+
+
+def loads_toml(text: str, where: str, error: type[Exception]) -> dict[str, Any]:
+    """``tomllib.loads`` with every failure (syntax, nesting, huge integers) as ``error``."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise error(f"{where}: not valid TOML: {e}") from None
+    except RecursionError:
+        raise error(f"{where}: not valid TOML: nested too deeply") from None
+    except ValueError as e:  # e.g. an integer over Python's digit limit
+        raise error(f"{where}: not valid TOML: {str(e).splitlines()[0]}") from None
+
+
+def read_toml(path: str | os.PathLike, what: str, error: type[Exception],
+              limit_bytes: int = MAX_TEXT_BYTES) -> dict[str, Any]:
+    """A regular UTF-8 TOML file of at most ``limit_bytes``, parsed."""
+    return loads_toml(read_regular_text(path, what, error, limit_bytes), f"{path}", error)
+
+
+def read_json(path: str | os.PathLike, what: str, error: type[Exception],
+              limit_bytes: int = MAX_TEXT_BYTES, max_depth: int = MAX_JSON_DEPTH) -> Any:
+    """A regular UTF-8 JSON file of at most ``limit_bytes``, parsed by :func:`loads_json`."""
+    return loads_json(read_regular_text(path, what, error, limit_bytes), f"{path}", error, max_depth)
+
+
+def finite_number(value: Any) -> bool:
+    """A real int or float (not a bool) that is finite."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
