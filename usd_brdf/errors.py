@@ -26,3 +26,13 @@ class ModelError(UsdBrdfError):
 
 class ResampleError(UsdBrdfError):
     """Raw samples cannot be resampled onto the requested grid."""
+
+
+class ColorError(UsdBrdfError):
+    """A colour conversion cannot be done as asked: an OCIO config, colour space,
+    display or view that is not usable, or a spectral conversion outside the supported
+    spaces and wavelengths."""
+
+
+class SceneError(UsdBrdfError):
+    """A USD stage cannot be rendered as it is (topology, an unresolved asset, no camera)."""

@@ -53,3 +53,10 @@ def test_bad_requests():
         spectral_to_rgb(np.ones((1, 2)), np.array([500.0, 400.0]), "ACEScg")
     with pytest.raises(ColorError, match="outside"):
         spectral_to_rgb(np.ones((1, 2)), np.array([200.0, 300.0]), "ACEScg")
+
+
+def test_one_colour_error_class_for_ocio_and_spectral_conversions():
+    from usd_brdf.color import ocio, spectral
+    from usd_brdf.errors import ColorError, UsdBrdfError
+
+    assert spectral.ColorError is ocio.ColorError is ColorError and issubclass(ColorError, UsdBrdfError)

@@ -14,12 +14,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..errors import UsdBrdfError
+from ..errors import ColorError
+from .luminance import LUMA_REC709
 from .names import DEFAULT_CONFIG_URI
-
-
-class ColorError(UsdBrdfError):
-    """An OCIO config, colour space, display or view is not usable."""
 
 
 def config_uri(uri: str | None = None) -> str:
@@ -108,7 +105,6 @@ def display_view(image: np.ndarray, src: str, display: str | None = None, view: 
     return np.clip(flat.reshape(data.shape), 0.0, 1.0)
 
 
-LUMA_REC709 = np.array([0.2126, 0.7152, 0.0722])      # CIE Y of linear Rec.709 (D65) RGB
 XYZ_DISPLAY = "CIE XYZ-D65 - Display-referred"
 
 

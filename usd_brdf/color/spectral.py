@@ -16,7 +16,7 @@ import warnings
 
 import numpy as np
 
-from ..errors import UsdBrdfError
+from ..errors import ColorError
 from .names import ACESCG, LINEAR_REC709
 
 with warnings.catch_warnings():  # colour-science warns about optional matplotlib on import
@@ -31,10 +31,6 @@ RGB_SPACES = {
     "Linear P3-D65": "P3-D65",
 }
 CMFS = "CIE 1931 2 Degree Standard Observer"
-
-
-class ColorError(UsdBrdfError):
-    """A colour conversion that cannot be done as asked."""
 
 
 def _illuminant(space, wavelengths: np.ndarray) -> np.ndarray:
