@@ -23,7 +23,7 @@ import getpass
 import hashlib
 import json
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -32,12 +32,18 @@ import numpy as np
 from ..atomic import write_bytes_atomic
 from ..errors import UsdBrdfError
 from ..raw import Flag, RawSamples
+from ..readers import finite_number, read_json
 from .outliers import OutlierParams, detect_outliers
 
 FORMAT_VERSION = 1
 METHOD = "loo-local-fit"
 OPS = ("auto-outliers", "exclude", "include")
 EDIT_BITS = int(Flag.AUTO_OUTLIER | Flag.MANUAL_EXCLUDED)
+#: The largest edit list read, in bytes (64 MiB: about 8 M ids); ``max_bytes`` raises it.
+MAX_EDITS_BYTES = 1 << 26
+#: The deepest JSON nesting accepted (an edit list needs 4).
+MAX_DEPTH = 16
+MAX_ID = (1 << 63) - 1
 
 
 class EditError(UsdBrdfError):
@@ -72,15 +78,10 @@ class EditList:
         return "sha256:" + hashlib.sha256(text.encode()).hexdigest()
 
 
-def read_edits(path: str | os.PathLike) -> EditList:
-    """Read and validate an edit list JSON file."""
+def read_edits(path: str | os.PathLike, max_bytes: int = MAX_EDITS_BYTES) -> EditList:
+    """Read and validate an edit list JSON file (a regular file of at most ``max_bytes``)."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise EditError(f"{path}: no such file") from None
-    except json.JSONDecodeError as e:
-        raise EditError(f"{path}:{e.lineno}: not valid JSON ({e.msg})") from None
+    doc = read_json(path, "edit list", EditError, max_bytes, max_depth=MAX_DEPTH)
     if not isinstance(doc, dict) or doc.get("formatVersion") != FORMAT_VERSION:
         found = doc.get("formatVersion") if isinstance(doc, dict) else type(doc).__name__
         raise EditError(f"{path}: formatVersion expected {FORMAT_VERSION}, found {found}")
@@ -95,7 +96,8 @@ def read_edits(path: str | os.PathLike) -> EditList:
 def _check_op(path: Path, k: int, op: Any) -> None:
     where = f"{path}: operations[{k}]"
     if not isinstance(op, dict) or op.get("op") not in OPS:
-        raise EditError(f"{where}: op must be one of {', '.join(OPS)}, found {op.get('op') if isinstance(op, dict) else op!r}")
+        found = op.get("op") if isinstance(op, dict) else op
+        raise EditError(f"{where}: op must be one of {', '.join(OPS)}, found {str(found)[:60]!r}")
     for key in ("author", "time", "reason"):
         if not isinstance(op.get(key), str):
             raise EditError(f"{where}: {key} must be a string")
@@ -103,13 +105,26 @@ def _check_op(path: Path, k: int, op: Any) -> None:
         ids = op.get("ids")
         if not isinstance(ids, list) or not all(isinstance(i, int) and not isinstance(i, bool) for i in ids):
             raise EditError(f"{where}: ids must be a list of integers")
+        big = [i for i in ids if not -MAX_ID <= i <= MAX_ID]
+        if big:
+            raise EditError(f"{where}: ids: {big[0]} does not fit in int64")
     else:
         if op.get("method") != METHOD:
-            raise EditError(f"{where}: method expected {METHOD!r}, found {op.get('method')!r}")
-        try:
-            OutlierParams(**op.get("params", {}))
-        except TypeError as e:
-            raise EditError(f"{where}: params: {e}") from None
+            raise EditError(f"{where}: method expected {METHOD!r}, found {str(op.get('method'))[:60]!r}")
+        _check_params(where, op.get("params", {}))
+
+
+def _check_params(where: str, params: Any) -> None:
+    """``params`` of an auto-outliers operation: known keys, each a finite number > 0."""
+    known = [f.name for f in fields(OutlierParams)]
+    if not isinstance(params, dict):
+        raise EditError(f"{where}: params must be an object with {', '.join(known)}")
+    unknown = sorted(set(params) - set(known))
+    if unknown:
+        raise EditError(f"{where}: params: unknown key(s) {', '.join(unknown)}; known: {', '.join(known)}")
+    for key, value in params.items():
+        if not finite_number(value) or value <= 0:
+            raise EditError(f"{where}: params.{key} must be a finite number > 0, found {value!r}")
 
 
 def edits_bytes(edits: EditList) -> bytes:
