@@ -181,6 +181,18 @@ def cmd_raw_export(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_raw_to_rgb(args: argparse.Namespace) -> int:
+    from .raw import read_raw_npz, write_raw_npz
+    from .raw.spectral import samples_to_rgb
+
+    samples = samples_to_rgb(read_raw_npz(args.file), args.colorspace)
+    write_raw_npz(samples, args.out)
+    lam = samples.provenance["spectral_source"]["wavelengths_nm"]
+    print(f"wrote {args.out}: {len(samples)} samples, {len(lam)} bands {lam[0]:g}-{lam[-1]:g} nm folded to "
+          f"R, G, B ({samples.color_space})")
+    return EXIT_OK
+
+
 def cmd_raw_info(args: argparse.Namespace) -> int:
     from .raw import read_raw_npz
     from .raw.summary import format_raw_summary, summarize_raw
@@ -232,6 +244,13 @@ def _add_raw(sub) -> None:
     exp.add_argument("--out", required=True)
     exp.add_argument("--radians", action="store_true")
     exp.set_defaults(func=cmd_raw_export)
+    rgb = rsub.add_parser("to-rgb", help="fold spectral samples (400nm, ... channels) to R, G, B (CIE 1931 2 deg, "
+                                         "the colour space's white; sigma propagated)")
+    rgb.add_argument("file")
+    rgb.add_argument("--out", required=True)
+    rgb.add_argument("--colorspace", default="Linear Rec.709 (sRGB)",
+                     help="target OCIO colour space (default Linear Rec.709 (sRGB))")
+    rgb.set_defaults(func=cmd_raw_to_rgb)
     info = rsub.add_parser("info", help="incident directions, planes, coverage holes, value ranges, flags")
     info.add_argument("file")
     info.add_argument("--json", action="store_true")
@@ -485,7 +504,7 @@ def cmd_device_simulate(args: argparse.Namespace) -> int:
                                                         ("jitter_deg", args.jitter_deg))
                                       if v is not None})
     truth = open(args.truth, "a", encoding="utf-8") if args.truth else None
-    device = SimulatedDevice(material, seed, defects, truth)
+    device = SimulatedDevice(material, seed, defects, truth, wavelengths_nm=args.spectral)
     link = Link(device, args.fault_rate, seed, args.stall, args.hangup_after, args.reset_after)
     try:
         if args.listen:
@@ -550,6 +569,22 @@ def _progress_bar(total: int, done: int):
     return bar.update
 
 
+MAX_BANDS = 40
+
+
+def _bands(text: str) -> tuple[float, ...]:
+    """``START:STOP:STEP`` in nm (STOP included) -> the band centres."""
+    try:
+        start, stop, step = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected START:STOP:STEP in nm, got {text!r}") from None
+    n = (stop - start) / step if step > 0 else -1
+    if not (360 <= start < stop <= 830 and 1 <= n < MAX_BANDS):
+        raise argparse.ArgumentTypeError(f"bands {text!r}: need 360 <= START < STOP <= 830 nm, STEP > 0 and "
+                                         f"at most {MAX_BANDS} bands (a reply line holds 4096 bytes)")
+    return tuple(float(start + k * step) for k in range(int(n + 1e-9) + 1))
+
+
 def _add_device(sub) -> None:
     dev = sub.add_parser("device", help="the reflectometer simulator")
     dsub = dev.add_subparsers(dest="device_command", required=True, metavar="COMMAND")
@@ -565,6 +600,9 @@ def _add_device(sub) -> None:
     sim.add_argument("--outlier-rate", type=float, help="outliers per reading (default: the preset's, else 0.002)")
     sim.add_argument("--jitter-deg", type=float,
                      help="positioning jitter of both arms, deg (default: the preset's, else 0.03)")
+    sim.add_argument("--spectral", nargs="?", const="400:700:20", type=_bands, metavar="START:STOP:STEP",
+                     help="a spectral instrument: bands in nm (default 400:700:20, 16 bands); the RGB model "
+                          "is upsampled by Smits (1999)")
     sim.add_argument("--fault-rate", type=float, default=0.0, help="link faults per reply")
     sim.add_argument("--stall", type=float, default=1.5, help="seconds a stalled reply is late (default 1.5)")
     sim.add_argument("--hangup-after", type=int, default=None, metavar="N", help="drop the link once after N replies")

@@ -115,3 +115,29 @@ def test_without_the_mirror_image_a_half_scan_is_far_off(coating):
     incidents = [(s.theta_i, s.phi_i) for s in prepare_scan(raw)]
     err = accuracy.summary(accuracy.held_out_error(table, get_model("coating"), incidents, n=1200, seed=5))
     assert err["p95"] > 5 * coating["nurbs"]["held_out"]["p95"], err
+
+
+def test_a_spectral_coating_scan_resamples_within_the_bars():
+    """A 7-band instrument on the shipped coating plan: the bars hold per band, and the
+    spectral table folds to the RGB of the spectral truth (issue 16: real data are spectral)."""
+    from usd_brdf.color.spectral import spectral_to_rgb
+    from usd_brdf.models.spectral import SpectralModel
+
+    lam = (400.0, 450.0, 500.0, 550.0, 600.0, 650.0, 700.0)
+
+    plan = load_plan(REPO / "assets" / "plans" / "irregular_coating.toml")
+    raw, _ = simulate_raw("coating", plan.points, seed=1, defects=Defects(jitter_deg=JITTER_DEG, outlier_rate=0.0),
+                          wavelengths_nm=lam)
+    param, axes = _grid(plan, isotropic=True)
+    table = resample(raw, param, axes, method="nurbs", workers=2)
+    assert table.channels == raw.channels and table.color_space == "spectral"
+    model = SpectralModel(get_model("coating"), lam)
+    incidents = [(s.theta_i, s.phi_i) for s in prepare_scan(raw)]
+    held = accuracy.summary(accuracy.held_out_error(table, model, incidents, n=600, seed=5))
+    last = accuracy.summary(accuracy.last_station_error(table, model, raw))
+    assert held["median"] <= MEDIAN_MAX and held["p95"] <= P95_MAX and last["median"] <= LAST_STATION_MEDIAN_MAX, \
+        (held, last)
+    wi, wo = np.array([[0.5, 0.0, 0.866]]), np.array([[-0.5, 0.0, 0.866]])
+    rgb_table = spectral_to_rgb(table.eval(wi, wo), lam, "Linear Rec.709 (sRGB)")
+    rgb_truth = spectral_to_rgb(model.eval(wi, wo), lam, "Linear Rec.709 (sRGB)")
+    np.testing.assert_allclose(rgb_table, rgb_truth, rtol=0.05)

@@ -89,6 +89,11 @@ def run_scan(device: Reflectometer, plan: ScanPlan, journal: Journal,
         progress(1)
 
 
+def channels_color_space(channels: tuple[str, ...]) -> str:
+    """``spectral`` for wavelength channels (``400nm, ...``), else the device's RGB space (Rec.709 linear)."""
+    return "spectral" if channels and all(c.endswith("nm") for c in channels) else "Linear Rec.709 (sRGB)"
+
+
 def journal_to_raw(plan: ScanPlan, journal: Journal, provenance: dict[str, Any],
                    channels: tuple[str, ...]) -> tuple[RawSamples, list[tuple[int, str]]]:
     """The journal's samples as RawSamples (ids = plan point indices), and the missing points."""
@@ -103,7 +108,7 @@ def journal_to_raw(plan: ScanPlan, journal: Journal, provenance: dict[str, Any],
                 device_measurement_ids=[r["id"] for r in samples])
     # Arms report physical angles (jitter can give phi slightly below 0): wrap into [0, 2 pi).
     raw = RawSamples(arr("src", 0), wrap_angle(arr("src", 1)), arr("det", 0), wrap_angle(arr("det", 1)),
-                     values, channels,
+                     values, channels, channels_color_space(channels),
                      sigma=sigma, ids=[r["point"] for r in samples], flags=flags, provenance=prov)
     return raw, missing
 

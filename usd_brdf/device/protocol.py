@@ -16,7 +16,7 @@ import enum
 import zlib
 from dataclasses import dataclass
 
-MAX_LINE = 512  # bytes; anything longer is garbage on the line
+MAX_LINE = 4096  # bytes (a 40-band spectral MEAS reply fits); anything longer is garbage on the line
 #: Device settings and their allowed integer ranges (``SET <name> <value>``).
 SETTINGS = {"integration_ms": (1, 10000), "averages": (1, 64)}
 #: The arms' ranges on the wire, degrees: theta from the normal, phi (unwrapped moves allowed).

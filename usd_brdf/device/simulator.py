@@ -16,6 +16,8 @@ one reads. Link faults draw from their own random stream.
 * outliers at ``outlier_rate``: spikes (x 3 to 10) and drop-outs (x 0 to 0.1);
 * a blind spot within ``blind_spot_deg`` of retro-reflection, where the detector
   shadows the source: ``ERR 30 BLIND_SPOT``;
+* a spectral detector (``wavelengths_nm``): the model's RGB upsampled to spectra by
+  Smits (1999), :mod:`usd_brdf.models.spectral`;
 * detector saturation: readings above ``saturation`` (in f cos(theta_i), 1/sr) clip
   and are flagged;
 * link faults at ``fault_rate`` per reply: dropped, truncated or corrupted replies,
@@ -39,6 +41,7 @@ import numpy as np
 
 from ..frames import spherical_to_direction
 from ..models import get_model
+from ..models.spectral import SpectralModel
 from .protocol import (
     MAX_LINE, PHI_RANGE_DEG, SETTINGS, THETA_RANGE_DEG, Command, ErrorCode, FrameError, Reply, fmt_float, unframe,
 )
@@ -70,9 +73,12 @@ class SimulatedDevice:
     detector: tuple[float, float] = (0.0, 0.0)
     settings: dict[str, int] = field(default_factory=lambda: {"integration_ms": 100, "averages": 1})
     n_measured: int = 0
+    #: Bands of a spectral instrument (nm); None: an RGB instrument (the model's own channels).
+    wavelengths_nm: tuple[float, ...] | None = None
 
     def __post_init__(self):
-        self.model = get_model(self.material)
+        rgb = get_model(self.material)
+        self.model = rgb if self.wavelengths_nm is None else SpectralModel(rgb, tuple(self.wavelengths_nm))
 
     # --- commands --------------------------------------------------------------
 
@@ -198,8 +204,12 @@ class SimulatedDevice:
             self.truth.flush()
 
 
-def simulate_raw(material: str, points, seed: int = 0, defects: Defects | None = None):
+def simulate_raw(material: str, points, seed: int = 0, defects: Defects | None = None,
+                 wavelengths_nm: tuple[float, ...] | None = None):
     """The readings the device would return for plan ``points``, without the link.
+
+    ``wavelengths_nm`` makes it a spectral instrument (channels ``400nm, ...``, colour
+    space ``spectral``; :mod:`usd_brdf.models.spectral`).
 
     Same defects and the same per-point random draws as :class:`SimulatedDevice`
     (the model is evaluated in one batch). Returns ``(RawSamples, truth)`` where
@@ -208,7 +218,7 @@ def simulate_raw(material: str, points, seed: int = 0, defects: Defects | None =
     """
     from ..raw import Flag, RawSamples
 
-    dev = SimulatedDevice(material, seed, defects or Defects())
+    dev = SimulatedDevice(material, seed, defects or Defects(), wavelengths_nm=wavelengths_nm)
     geometry, reached = [], []
     for p in points:
         dev.source = (float(np.degrees(p.theta_i)), float(np.degrees(p.phi_i)))
@@ -231,7 +241,7 @@ def simulate_raw(material: str, points, seed: int = 0, defects: Defects | None =
         flags.append(int(Flag.SATURATED) if sat else 0)
     r = r[keep]
     raw = RawSamples(r[:, 0], np.mod(r[:, 1], 2 * np.pi), r[:, 2], np.mod(r[:, 3], 2 * np.pi), np.array(values),
-                     dev.model.channels, sigma=np.array(sigma), ids=ids, flags=flags,
+                     dev.model.channels, dev.model.color_space, sigma=np.array(sigma), ids=ids, flags=flags,
                      provenance={"material": material, "device": f"simulate_raw seed {seed}", "seed": seed})
     return raw, {"f_true": f_true[keep], "outlier": kinds}
 

@@ -39,6 +39,7 @@ smoothly by the curves and the loft; :meth:`IncidentScan.confidence` marks them 
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -279,7 +280,9 @@ def _pole_radius(scan: IncidentScan, r: np.ndarray, sigma_r: np.ndarray) -> floa
                                              MERGE_STEPS * scan.theta_step)
         if len(s_arc) <= K:
             continue
-        spline = UnivariateSpline(s_arc, r_arc[:, 0], w=w_arc, k=K, s=float(len(s_arc)))
+        with warnings.catch_warnings():  # FITPACK's "maxit reached" still returns a usable smoothing fit;
+            warnings.simplefilter("ignore", UserWarning)  # the pole is the median over arcs, so one is no risk
+            spline = UnivariateSpline(s_arc, r_arc[:, 0], w=w_arc, k=K, s=float(len(s_arc)))
         estimates.append(float(spline(0.0)))
     if estimates:
         return float(max(np.median(estimates), 0.0))
