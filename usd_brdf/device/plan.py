@@ -34,20 +34,30 @@ import hashlib
 import json
 import math
 import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import UsdBrdfError
+import numpy as np
 
-MAX_POINTS = 1_000_000
+from ..errors import UsdBrdfError
+from ..readers import loads_toml, read_regular_text
+
+#: The most points a plan may expand to, counted before holes are cut (the shipped dense plan has 51,660;
+#: 250,000 points stay under 150 MB and a few seconds to expand); ``max_points`` raises it.
+MAX_POINTS = 250_000
+#: The largest plan file read, in bytes (16 MiB); ``max_bytes`` raises it.
+MAX_PLAN_BYTES = 1 << 24
+#: The most holes one ``[[incident]]`` may list.
+MAX_HOLES = 256
+#: Device settings are integers in [0, MAX_SETTING].
+MAX_SETTING = (1 << 31) - 1
 
 
 class PlanError(UsdBrdfError):
     """A scan plan that cannot be read or is out of range."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class PlanPoint:
     """One commanded geometry, radians."""
 
@@ -70,9 +80,9 @@ class ScanPlan:
         return len(self.points)
 
 
-def _sweep(path: Path, where: str, spec) -> list[float]:
+def _sweep(path: Path, where: str, spec, max_points: int = MAX_POINTS) -> list[float]:
     if not isinstance(spec, dict) or set(spec) != {"start", "stop", "step"}:
-        raise PlanError(f"{path}: {where}.theta_o_deg must be {{start, stop, step}}, got {spec!r}")
+        raise PlanError(f"{path}: {where}.theta_o_deg must be {{start, stop, step}}, got {_short(spec)}")
     start, stop, step = (_number(path, f"{where}.theta_o_deg.{k}", spec[k]) for k in ("start", "stop", "step"))
     if step <= 0:
         raise PlanError(f"{path}: {where}.theta_o_deg.step = {step} must be > 0")
@@ -82,14 +92,19 @@ def _sweep(path: Path, where: str, spec) -> list[float]:
     if stop < start:
         raise PlanError(f"{path}: {where}.theta_o_deg.stop = {stop} is below start = {start}")
     n = int(math.floor((stop - start) / step + 1e-9)) + 1
-    if n > MAX_POINTS:
-        raise PlanError(f"{path}: {where}.theta_o_deg has {n} steps, more than {MAX_POINTS}")
+    if n > max_points:
+        raise PlanError(f"{path}: {where}.theta_o_deg has {n} steps, more than {max_points}")
     return [start + k * step for k in range(n)]
+
+
+def _short(v) -> str:
+    text = repr(v)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def _number(path: Path, where: str, v) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise PlanError(f"{path}: {where} must be a finite number, got {v!r}")
+        raise PlanError(f"{path}: {where} must be a finite number, got {_short(v)}")
     return float(v)
 
 
@@ -102,15 +117,17 @@ def _angle(path: Path, where: str, v, lo: float, hi: float) -> float:
 
 def _holes(path: Path, where: str, spec) -> list[tuple[float, float, float, float]]:
     if not isinstance(spec, list):
-        raise PlanError(f"{path}: {where}.holes must be a list of {{phi_deg, theta_o_deg}} tables, got {spec!r}")
+        raise PlanError(f"{path}: {where}.holes must be a list of {{phi_deg, theta_o_deg}} tables, got {_short(spec)}")
+    if len(spec) > MAX_HOLES:
+        raise PlanError(f"{path}: {where}.holes lists {len(spec)} holes, more than {MAX_HOLES}")
     holes = []
     for j, hole in enumerate(spec):
         at = f"{where}.holes[{j}]"
         if not isinstance(hole, dict) or set(hole) != {"phi_deg", "theta_o_deg"}:
-            raise PlanError(f"{path}: {at} must be {{ phi_deg = [from, to], theta_o_deg = [low, high] }}, got {hole!r}")
+            raise PlanError(f"{path}: {at} must be {{ phi_deg = [from, to], theta_o_deg = [low, high] }}, got {_short(hole)}")
         for key, hi in (("phi_deg", 360.0), ("theta_o_deg", 90.0)):
             if not isinstance(hole[key], list) or len(hole[key]) != 2:
-                raise PlanError(f"{path}: {at}.{key} must be a list of two numbers, got {hole[key]!r}")
+                raise PlanError(f"{path}: {at}.{key} must be a list of two numbers, got {_short(hole[key])}")
         phi = [_angle(path, f"{at}.phi_deg[{k}]", v, 0.0, 360.0) for k, v in enumerate(hole["phi_deg"])]
         theta = [_angle(path, f"{at}.theta_o_deg[{k}]", v, 0.0, 90.0) for k, v in enumerate(hole["theta_o_deg"])]
         if theta[1] < theta[0]:
@@ -125,52 +142,65 @@ def _in_hole(phi_o: float, theta_o: float, hole: tuple[float, float, float, floa
     return low <= theta_o <= high and (phi_o - start) % 360.0 <= (stop - start) % 360.0
 
 
-def parse_plan(text: str, path: Path) -> ScanPlan:
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise PlanError(f"{path}: not valid TOML: {e}") from None
+def _expand(ti: float, pi_: float, planes: list[float], sweep: list[float], holes: list[tuple]) -> list[tuple]:
+    """(theta_i, phi_i, theta_o, phi_o) of every plane x sweep point outside the holes (as :func:`_in_hole`),
+    the hole tests vectorised over the sweep: holes x points work at array speed."""
+    theta = np.array(sweep)
+    out = []
+    for po in planes:
+        keep = np.ones(len(sweep), dtype=bool)
+        for start, stop, low, high in holes:
+            if (po - start) % 360.0 <= (stop - start) % 360.0:
+                keep &= ~((theta >= low) & (theta <= high))
+        out += [(ti, pi_, to, po) for to, k in zip(sweep, keep.tolist()) if k]
+    return out
+
+
+def parse_plan(text: str, path: Path, max_points: int = MAX_POINTS) -> ScanPlan:
+    """Validate and expand a plan's TOML text. The point count (planes x theta_o steps,
+    before holes) is checked against ``max_points`` before each incident is expanded."""
+    doc = loads_toml(text, str(path), PlanError)
     head = doc.get("plan")
-    if not isinstance(head, dict) or not isinstance(head.get("name"), str):
-        raise PlanError(f"{path}: needs a [plan] table with a name")
+    if not isinstance(head, dict) or not isinstance(head.get("name"), str) or not 0 < len(head["name"]) <= 256:
+        raise PlanError(f"{path}: needs a [plan] table with a name (1 to 256 characters)")
     incidents = doc.get("incident")
     if not isinstance(incidents, list) or not incidents:
         raise PlanError(f"{path}: needs at least one [[incident]]")
-    geometry = []
+    geometry: list[tuple[float, float, float, float]] = []
     for k, inc in enumerate(incidents):
-        where = f"incident[{k}]"
-        ti = _angle(path, f"{where}.theta_deg", inc.get("theta_deg"), 0.0, 90.0)
-        pi_ = _angle(path, f"{where}.phi_deg", inc.get("phi_deg", 0.0), 0.0, 360.0)
-        planes = inc.get("planes_deg")
-        if not isinstance(planes, list) or not planes:
-            raise PlanError(f"{path}: {where}.planes_deg must be a non-empty list")
-        planes = [_angle(path, f"{where}.planes_deg[{j}]", p, 0.0, 360.0) for j, p in enumerate(planes)]
-        sweep = _sweep(path, where, inc.get("theta_o_deg", head.get("theta_o_deg")))
-        holes = _holes(path, where, inc.get("holes", []))
-        for po in planes:
-            for to in sweep:
-                if not any(_in_hole(po, to, hole) for hole in holes):
-                    geometry.append((ti, pi_, to, po))
-        if len(geometry) > MAX_POINTS:
-            raise PlanError(f"{path}: more than {MAX_POINTS} points")
-    settings = doc.get("device", {})
-    if not isinstance(settings, dict) or not all(isinstance(v, int) and not isinstance(v, bool)
-                                                 for v in settings.values()):
-        raise PlanError(f"{path}: [device] settings must be integers, got {settings!r}")
-    settings = tuple(sorted(settings.items()))
+        geometry += _incident(path, f"incident[{k}]", inc, head, max_points - len(geometry), max_points)
+    settings = _settings(path, doc.get("device", {}))
     canonical = json.dumps({"geometry": geometry, "device": settings}, separators=(",", ":"))
     digest = "sha256:" + hashlib.sha256(canonical.encode()).hexdigest()
     points = tuple(PlanPoint(i, *(math.radians(x) for x in g)) for i, g in enumerate(geometry))
     return ScanPlan(head["name"], points, digest, str(path), settings)
 
 
-def load_plan(path: str | os.PathLike) -> ScanPlan:
-    """Read, validate and expand a TOML scan plan."""
+def _incident(path: Path, where: str, inc, head: dict, room: int, max_points: int) -> list[tuple]:
+    """One ``[[incident]]``'s points, refused before expansion if they would pass ``max_points``."""
+    if not isinstance(inc, dict):
+        raise PlanError(f"{path}: {where} must be a table, got {_short(inc)}")
+    ti = _angle(path, f"{where}.theta_deg", inc.get("theta_deg"), 0.0, 90.0)
+    pi_ = _angle(path, f"{where}.phi_deg", inc.get("phi_deg", 0.0), 0.0, 360.0)
+    planes = inc.get("planes_deg")
+    if not isinstance(planes, list) or not planes:
+        raise PlanError(f"{path}: {where}.planes_deg must be a non-empty list")
+    planes = [_angle(path, f"{where}.planes_deg[{j}]", p, 0.0, 360.0) for j, p in enumerate(planes)]
+    sweep = _sweep(path, where, inc.get("theta_o_deg", head.get("theta_o_deg")), max_points)
+    if len(planes) * len(sweep) > room:
+        raise PlanError(f"{path}: {where} adds {len(planes)} planes x {len(sweep)} theta_o steps: the plan would "
+                        f"pass the limit of {max_points} points (raise it with max_points)")
+    return _expand(ti, pi_, planes, sweep, _holes(path, where, inc.get("holes", [])))
+
+
+def _settings(path: Path, settings) -> tuple[tuple[str, int], ...]:
+    if not isinstance(settings, dict) or not all(isinstance(v, int) and not isinstance(v, bool)
+                                                 and 0 <= v <= MAX_SETTING for v in settings.values()):
+        raise PlanError(f"{path}: [device] settings must be integers in [0, {MAX_SETTING}], got {_short(settings)}")
+    return tuple(sorted(settings.items()))
+
+
+def load_plan(path: str | os.PathLike, max_points: int = MAX_POINTS, max_bytes: int = MAX_PLAN_BYTES) -> ScanPlan:
+    """Read, validate and expand a TOML scan plan (a regular UTF-8 file of at most ``max_bytes``)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise PlanError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise PlanError(f"{path}: cannot read: {e}") from None
-    return parse_plan(text, path)
+    return parse_plan(read_regular_text(path, "scan plan", PlanError, max_bytes), path, max_points)
