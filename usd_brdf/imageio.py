@@ -15,31 +15,57 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_path
+from .readers import open_regular
 
-MAX_PIXELS = 16384 * 16384
+#: The most pixels an image read may declare (2^25, 33.5 M: 8K UHD, a 30 MP camera), checked
+#: from the header before decoding; decoding takes 12 bytes a pixel. ``max_pixels`` raises it.
+MAX_PIXELS = 1 << 25
+#: How far from the end of a PNG or JPEG its end marker (IEND chunk, EOI) is looked for.
+END_MARKER_WINDOW = 1 << 16
+_END_MARKERS = {"png": b"IEND\xaeB`\x82", "jpeg": b"\xff\xd9"}
 
 
-def read_rgb(path: str | os.PathLike, what: str, error: type[Exception]) -> tuple[np.ndarray, object]:
+def check_end_marker(path: Path, format_name: str, what: str, error: type[Exception]) -> None:
+    """A PNG must hold its whole IEND chunk, a JPEG its EOI marker, near the end: a file cut there still
+    decodes, so OpenImageIO does not see it."""
+    marker = _END_MARKERS.get(format_name)
+    if marker is None:
+        return
+    with open_regular(path, what, error) as f:
+        size = os.fstat(f.fileno()).st_size
+        f.seek(max(0, size - END_MARKER_WINDOW))
+        tail = f.read(END_MARKER_WINDOW)
+    if marker not in tail:
+        raise error(f"{path}: {what} is truncated: no {format_name.upper()} end marker ({marker!r})")
+
+
+def read_rgb(path: str | os.PathLike, what: str, error: type[Exception],
+             max_pixels: int = MAX_PIXELS) -> tuple[np.ndarray, object]:
     """RGB float32 pixels (H, W, 3) as stored (grey repeated, alpha dropped) and the OIIO spec.
 
-    Missing, unreadable, oversized, corrupt or truncated files and non-finite pixels
-    raise ``error`` with a one-line message naming the file and ``what`` it is.
+    Missing, unreadable, oversized (more than ``max_pixels``, from the header), corrupt or
+    truncated files (a PNG or JPEG without its end marker too), files that are not regular
+    files, and non-finite pixels raise ``error`` with a one-line message naming the file
+    and ``what`` it is.
     """
     import OpenImageIO as oiio
 
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise error(f"{path}: {what} not found")
+    open_regular(path, what, error).close()
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        raise error(f"{path}: {what} cannot be opened as an image: {oiio.geterror() or 'unknown format'}")
+        raise error(f"{path}: {what} cannot be opened as an image: {_first_line(oiio.geterror()) or 'unknown format'}")
     try:
         spec = inp.spec()
-        if spec.width * spec.height > MAX_PIXELS or spec.width < 1 or spec.height < 1:
-            raise error(f"{path}: {what} is {spec.width}x{spec.height}; expected 1..{MAX_PIXELS} pixels")
+        if spec.width * spec.height > max_pixels or spec.width < 1 or spec.height < 1:
+            raise error(f"{path}: {what} is {spec.width}x{spec.height}; expected 1..{max_pixels} pixels "
+                        f"(raise the limit with max_pixels)")
+        check_end_marker(path, inp.format_name(), what, error)
         pixels = inp.read_image(0, 0, 0, min(spec.nchannels, 3), oiio.FLOAT)
         if pixels is None or inp.has_error:
-            raise error(f"{path}: {what} is corrupt or truncated: {inp.geterror() or 'pixels unreadable'}")
+            raise error(f"{path}: {what} is corrupt or truncated: {_first_line(inp.geterror()) or 'pixels unreadable'}")
     finally:
         inp.close()
     pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, -1)
@@ -48,6 +74,10 @@ def read_rgb(path: str | os.PathLike, what: str, error: type[Exception]) -> tupl
     if not np.all(np.isfinite(pixels)):
         raise error(f"{path}: {what} has non-finite pixels")
     return pixels, spec
+
+
+def _first_line(text: str) -> str:
+    return (text or "").strip().splitlines()[0][:300] if (text or "").strip() else ""
 
 
 def write_image(path: str | os.PathLike, pixels: np.ndarray, pixel_format, channels: tuple[str, ...] | None = None,

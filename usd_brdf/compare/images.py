@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..color.names import LINEAR_REC709
-from ..imageio import read_rgb
+from ..imageio import MAX_PIXELS, read_rgb
 from . import CompareError
 
 SRGB_ENCODED = "sRGB Encoded Rec.709 (sRGB)"
@@ -46,9 +46,12 @@ def file_digest(path: Path) -> str:
     return h.hexdigest()
 
 
-def read_pixels(path: str | os.PathLike, what: str) -> tuple[np.ndarray, object]:
-    """RGB float32 pixels (H, W, 3) as stored, and the OIIO spec; every failure is a CompareError."""
-    return read_rgb(path, what, CompareError)
+def read_pixels(path: str | os.PathLike, what: str, max_pixels: int = MAX_PIXELS) -> tuple[np.ndarray, object]:
+    """RGB float32 pixels (H, W, 3) as stored, and the OIIO spec; every failure is a CompareError.
+
+    Images declaring more than ``max_pixels`` (:data:`usd_brdf.imageio.MAX_PIXELS`) are refused
+    from their header; so are PNG and JPEG files cut before their end marker, and non-regular files."""
+    return read_rgb(path, what, CompareError, max_pixels)
 
 
 def default_space(spec, config) -> str:
@@ -66,10 +69,10 @@ def default_space(spec, config) -> str:
 
 
 def load_image(path: str | os.PathLike, what: str, colorspace: str | None = None, ocio: str | None = None,
-               working: str | None = None) -> LoadedImage:
+               working: str | None = None, max_pixels: int = MAX_PIXELS) -> LoadedImage:
     from ..color.ocio import ColorError, convert, get_config, working_space
 
-    pixels, spec = read_pixels(path, what)
+    pixels, spec = read_pixels(path, what, max_pixels)
     config = get_config(ocio)
     space = colorspace or default_space(spec, config)
     working = working or working_space(ocio)

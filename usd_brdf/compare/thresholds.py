@@ -21,7 +21,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from . import CompareError, load_toml
+from ..readers import finite_number, read_toml
+from . import CompareError
 
 METRICS = ("flip_mean", "flip_p95", "de2000_mean", "de2000_p95", "luminance")
 DEFAULTS = {
@@ -32,34 +33,43 @@ DEFAULTS = {
     "luminance": {"warn": 0.05, "fail": 0.15},
 }
 ORDER = {"pass": 0, "warn": 1, "fail": 2}
+#: The largest thresholds file read, in bytes (1 MiB); ``max_bytes`` raises it.
+MAX_THRESHOLDS_BYTES = 1 << 20
 
 
-def _check(table: dict, where: str) -> dict:
+def _check(table, where: str) -> dict:
+    if not isinstance(table, dict):
+        raise CompareError(f"{where}: expected a table of metrics, found {str(table)[:60]!r}")
     out = {}
     for metric, limits in table.items():
         if metric not in METRICS:
-            raise CompareError(f"{where}: unknown metric {metric!r}; known: {', '.join(METRICS)}")
+            raise CompareError(f"{where}: unknown metric {metric[:60]!r}; known: {', '.join(METRICS)}")
         if not isinstance(limits, dict) or set(limits) - {"warn", "fail"}:
-            raise CompareError(f"{where}: {metric}: expected {{ warn = x, fail = y }}, found {limits!r}")
+            raise CompareError(f"{where}: {metric}: expected {{ warn = x, fail = y }}, found {str(limits)[:60]}")
         merged = {**DEFAULTS[metric], **limits}
-        if not all(isinstance(v, (int, float)) and v >= 0 for v in merged.values()) or merged["warn"] > merged["fail"]:
-            raise CompareError(f"{where}: {metric}: expected 0 <= warn <= fail, found {merged}")
+        if not all(finite_number(v) and v >= 0 for v in merged.values()) or merged["warn"] > merged["fail"]:
+            raise CompareError(f"{where}: {metric}: expected 0 <= warn <= fail (finite numbers), found {merged}")
         out[metric] = {k: float(v) for k, v in merged.items()}
     return out
 
 
-def load_thresholds(path: str | os.PathLike | None) -> dict:
-    """``{"thresholds": {...}, "regions": {name: {...}}}`` with the defaults filled in."""
+def load_thresholds(path: str | os.PathLike | None, max_bytes: int = MAX_THRESHOLDS_BYTES) -> dict:
+    """``{"thresholds": {...}, "regions": {name: {...}}}`` with the defaults filled in.
+
+    ``path`` must be a regular UTF-8 TOML file of at most ``max_bytes``."""
     if path is None:
         return {"thresholds": {k: dict(v) for k, v in DEFAULTS.items()}, "regions": {}, "source": "defaults"}
     path = Path(path)
-    data = load_toml(path, "thresholds file")
+    data = read_toml(path, "thresholds file", CompareError, max_bytes)
     unknown = set(data) - {"thresholds", "regions"}
     if unknown:
         raise CompareError(f"{path}: unknown table(s) {sorted(unknown)}; expected [thresholds] and [regions.NAME]")
     base = {k: dict(v) for k, v in DEFAULTS.items()}
     base.update(_check(data.get("thresholds", {}), f"{path} [thresholds]"))
-    regions = {name: _check(t, f"{path} [regions.{name}]") for name, t in data.get("regions", {}).items()}
+    regions = data.get("regions", {})
+    if not isinstance(regions, dict):
+        raise CompareError(f"{path}: regions must be tables [regions.NAME], found {str(regions)[:60]!r}")
+    regions = {name: _check(t, f"{path} [regions.{name}]") for name, t in regions.items()}
     return {"thresholds": base, "regions": regions, "source": str(path)}
 
 
