@@ -50,7 +50,7 @@ def open_regular(path: str | os.PathLike, what: str, error: type[Exception],
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except FileNotFoundError:
-        raise error(f"{path}: {what} not found") from None
+        raise error(f"{path}: no such file ({what})") from None
     except OSError as e:
         raise error(f"{path}: {what} cannot be opened: {e.strerror}") from None
     try:
@@ -68,11 +68,13 @@ def open_regular(path: str | os.PathLike, what: str, error: type[Exception],
 
 def read_regular_bytes(path: str | os.PathLike, what: str, error: type[Exception],
                        limit_bytes: int = MAX_TEXT_BYTES) -> bytes:
-    """The bytes of a regular file of at most ``limit_bytes`` (re-checked while reading)."""
+    """The bytes of a regular file of at most ``limit_bytes``; a file that changes size while
+    being read is refused (the buffer is sized from ``fstat``, never from the limit)."""
     with open_regular(path, what, error, limit_bytes) as f:
-        data = f.read(limit_bytes + 1)
-    if len(data) > limit_bytes:
-        raise error(f"{path}: {what} grew past the limit of {limit_bytes} bytes while being read")
+        size = os.fstat(f.fileno()).st_size
+        data = f.read(size + 1)
+    if len(data) != size:
+        raise error(f"{path}: {what} changed size while being read ({size} bytes, then {len(data)})")
     return data
 
 
@@ -122,10 +124,12 @@ def _constant(name: str):
     raise _Refused(f"{name}, which is not JSON")
 
 
-def loads_json(text: str, where: str, error: type[Exception], max_depth: int = MAX_JSON_DEPTH) -> Any:
+def loads_json(text: str, where: str, error: type[Exception], max_depth: int = MAX_JSON_DEPTH,
+               at_line: bool = False) -> Any:
     """``json.loads`` bounded: nesting over ``max_depth``, integers over
     :data:`MAX_JSON_INT_DIGITS` digits, numbers that overflow, ``NaN`` and ``Infinity``
-    are refused as ``error(f"{where}: ...")``."""
+    are refused as ``error(f"{where}: ...")``. A syntax error reads ``WHERE is not valid
+    JSON (...)``, or ``WHERE:LINE: not valid JSON (...)`` with ``at_line``."""
     depth = json_depth(text)
     if depth > max_depth:
         raise error(f"{where}: JSON nested {depth} deep, more than the limit of {max_depth}")
@@ -134,9 +138,15 @@ def loads_json(text: str, where: str, error: type[Exception], max_depth: int = M
     except _Refused as e:
         raise error(f"{where}: holds {e}") from None
     except json.JSONDecodeError as e:
-        raise error(f"{where}: not valid JSON ({e.msg} at line {e.lineno} column {e.colno})") from None
+        if at_line:
+            raise error(f"{where}:{e.lineno}: not valid JSON ({e.msg})") from None
+        raise error(f"{where} is not valid JSON ({e.msg} at char {e.pos})") from None
     except (RecursionError, ValueError) as e:
-        raise error(f"{where}: not valid JSON ({e})") from None
+        raise error(f"{where} is not valid JSON ({_first_line(e)})") from None
+
+
+def _first_line(e: BaseException) -> str:
+    return (str(e).splitlines() or [type(e).__name__])[0][:200]
 
 
 # --- TOML --------------------------------------------------------------------------
@@ -151,7 +161,7 @@ def loads_toml(text: str, where: str, error: type[Exception]) -> dict[str, Any]:
     except RecursionError:
         raise error(f"{where}: not valid TOML: nested too deeply") from None
     except ValueError as e:  # e.g. an integer over Python's digit limit
-        raise error(f"{where}: not valid TOML: {str(e).splitlines()[0]}") from None
+        raise error(f"{where}: not valid TOML: {_first_line(e)}") from None
 
 
 def read_toml(path: str | os.PathLike, what: str, error: type[Exception],
@@ -163,7 +173,7 @@ def read_toml(path: str | os.PathLike, what: str, error: type[Exception],
 def read_json(path: str | os.PathLike, what: str, error: type[Exception],
               limit_bytes: int = MAX_TEXT_BYTES, max_depth: int = MAX_JSON_DEPTH) -> Any:
     """A regular UTF-8 JSON file of at most ``limit_bytes``, parsed by :func:`loads_json`."""
-    return loads_json(read_regular_text(path, what, error, limit_bytes), f"{path}", error, max_depth)
+    return loads_json(read_regular_text(path, what, error, limit_bytes), f"{path}", error, max_depth, at_line=True)
 
 
 def finite_number(value: Any) -> bool:

@@ -34,6 +34,9 @@ UNITS = "1/sr"
 #: The colour-space field of a table whose channels are wavelengths ("550nm", ...).
 SPECTRAL = "spectral"
 MAX_CELLS = 1 << 31  # about 8 GB of float32 RGB: nothing real is larger
+#: The largest BRDF value a table file may hold, 1/sr: far above any measured peak (a GGX lobe of
+#: roughness 0.001 peaks near 3e5), far below what a flipped high exponent bit makes of a value.
+MAX_VALUE = 1e7
 _UNIFORM_RTOL = 1e-9
 
 

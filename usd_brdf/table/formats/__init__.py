@@ -13,11 +13,12 @@ from pathlib import Path
 
 from ...errors import TableFormatError
 from ..brdf_table import BrdfTable
-from .exr import read_table_exr, write_table_exr
+from ...readers import open_regular
+from .exr import MAX_READ_VALUES, read_table_exr, write_table_exr
 from .mbsdf import read_table_mbsdf, write_table_mbsdf
 from .merl import read_table_merl, write_table_merl
 
-READERS: dict[str, Callable[[Path], BrdfTable]] = {
+READERS: dict[str, Callable[..., BrdfTable]] = {
     "exr": read_table_exr,
     "merl": read_table_merl,
     "mbsdf": read_table_mbsdf,
@@ -44,13 +45,14 @@ def format_of(path: str | os.PathLike, format: str | None = None) -> str:
         raise TableFormatError(f"{path}: unknown table extension {ext!r}; known: {known}") from None
 
 
-def read_table(path: str | os.PathLike, format: str | None = None) -> BrdfTable:
-    """Read a table file of any known format."""
+def read_table(path: str | os.PathLike, format: str | None = None,
+               max_values: int = MAX_READ_VALUES) -> BrdfTable:
+    """Read a table file of any known format: a regular file holding at most ``max_values``
+    values (:data:`usd_brdf.table.formats.exr.MAX_READ_VALUES`), refused from its header."""
     path = Path(path)
     fmt = format_of(path, format)
-    if not path.is_file():
-        raise TableFormatError(f"{path}: no such file")
-    return READERS[fmt](path)
+    open_regular(path, "table file", TableFormatError).close()
+    return READERS[fmt](path, max_values=max_values)
 
 
 #: Formats that store isotropic BRDFs only (and the parameterization they hold).

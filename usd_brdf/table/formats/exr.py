@@ -27,15 +27,22 @@ from typing import Any
 import numpy as np
 import OpenImageIO as oiio
 
+from ...errors import TableError, TableFormatError
 from ...imageio import write_image
-from ...errors import TableFormatError
-from ..brdf_table import UNITS, Axis, BrdfTable, check_axis
+from ...readers import finite_number, loads_json, open_regular
+from ..brdf_table import MAX_VALUE, UNITS, Axis, BrdfTable, check_axis, wavelength_of
 from ..parameterization import PARAMETERIZATIONS
 
 FORMAT_VERSION = 1
 CONFIDENCE = "confidence"
-#: The largest table a reader accepts, in float32 values (1 GiB).
-MAX_READ_VALUES = 1 << 28
+#: The largest table a reader accepts, in values (channels included): 2^26 (256 MiB of float32), which
+#: admits the documented 18 x 36 x 90 x 180 RGB + confidence grid. Checked from the header before anything
+#: else; reading takes about twice the pixel bytes. ``max_values`` raises it.
+MAX_READ_VALUES = 1 << 26
+#: The most channels a table file may have.
+MAX_CHANNELS = 1024
+#: The longest usdBrdf:* string attribute, in characters (axes JSON of 4096-node axes is ~100 KB).
+MAX_ATTRIBUTE_CHARS = 1 << 24
 _KEYS = ("formatVersion", "parameterization", "axes", "channels", "colorSpace", "units", "provenance")
 
 
@@ -96,23 +103,44 @@ def write_table_exr(table: BrdfTable, path: str | os.PathLike) -> None:
 # --- reading -----------------------------------------------------------------------
 
 
-def read_table_exr(path: str | os.PathLike) -> BrdfTable:
-    """Read and validate an EXR table file; any mismatch raises :class:`TableFormatError`."""
+def read_table_exr(path: str | os.PathLike, max_values: int = MAX_READ_VALUES) -> BrdfTable:
+    """Read and validate an EXR table file; any mismatch raises :class:`TableFormatError`.
+
+    The size the header declares is checked against ``max_values`` first, then every
+    metadata field, all before any pixel is read."""
     path = Path(path)
+    open_regular(path, "table file", TableFormatError).close()
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        raise TableFormatError(f"{path}: cannot open as an image: {oiio.geterror() or 'unknown error'}")
+        raise TableFormatError(f"{path}: cannot open as an image: {_first_line(oiio.geterror()) or 'unknown error'}")
     try:
         if inp.format_name() != "openexr":
             raise TableFormatError(f"{path}: expected an OpenEXR file, found {inp.format_name()!r}")
         spec = inp.spec()
+        _check_size(path, spec, max_values)
         header = _read_header(path, spec)
         pixels = inp.read_image(0, 0, 0, spec.nchannels, "float")
         if pixels is None or inp.has_error:
-            raise TableFormatError(f"{path}: pixel data unreadable (truncated or corrupt): {inp.geterror()}")
+            raise TableFormatError(f"{path}: pixel data unreadable (truncated or corrupt): "
+                                   f"{_first_line(inp.geterror())}")
     finally:
         inp.close()
     return _build_table(path, header, np.asarray(pixels, dtype=np.float32), spec)
+
+
+def _first_line(text: str | None) -> str:
+    lines = (text or "").strip().splitlines()
+    return lines[0][:300] if lines else ""
+
+
+def _check_size(path: Path, spec, max_values: int) -> None:
+    """The declared size, before anything else is read: a small file may claim a huge image."""
+    if not 1 <= spec.nchannels <= MAX_CHANNELS:
+        raise TableFormatError(f"{path}: {spec.nchannels} channels, expected 1..{MAX_CHANNELS}")
+    values = spec.width * spec.height * spec.nchannels
+    if spec.width < 1 or spec.height < 1 or values > max_values:
+        raise TableFormatError(f"{path}: the header declares {spec.width}x{spec.height}x{spec.nchannels} values, "
+                               f"expected 1..{max_values} (raise the limit with max_values)")
 
 
 def _meta(path: Path, spec, key: str, kind: type) -> Any:
@@ -120,17 +148,24 @@ def _meta(path: Path, spec, key: str, kind: type) -> Any:
     value = spec.getattribute(name)
     if value is None:
         raise TableFormatError(f"{path}: metadata {name} missing")
-    if not isinstance(value, kind):
+    if not isinstance(value, kind) or isinstance(value, bool):
         raise TableFormatError(f"{path}: metadata {name} must be {kind.__name__}, found {type(value).__name__}")
+    if isinstance(value, str):
+        _check_text(path, name, value)
     return value
 
 
-def _json(path: Path, spec, key: str) -> Any:
-    text = _meta(path, spec, key, str)
+def _check_text(path: Path, name: str, value: str) -> None:
+    if len(value) > MAX_ATTRIBUTE_CHARS:
+        raise TableFormatError(f"{path}: metadata {name} is {len(value)} characters, more than {MAX_ATTRIBUTE_CHARS}")
     try:
-        return json.loads(text)
-    except json.JSONDecodeError as e:
-        raise TableFormatError(f"{path}: metadata usdBrdf:{key} is not valid JSON ({e.msg} at char {e.pos})") from None
+        value.encode("utf-8")
+    except UnicodeEncodeError as e:
+        raise TableFormatError(f"{path}: metadata {name} is not UTF-8 text (bytes at character {e.start})") from None
+
+
+def _json(path: Path, spec, key: str) -> Any:
+    return loads_json(_meta(path, spec, key, str), f"{path}: usdBrdf:{key}", TableFormatError)
 
 
 def _read_header(path: Path, spec) -> dict[str, Any]:
@@ -141,19 +176,13 @@ def _read_header(path: Path, spec) -> dict[str, Any]:
     pname = _meta(path, spec, "parameterization", str)
     if pname not in PARAMETERIZATIONS:
         raise TableFormatError(
-            f"{path}: usdBrdf:parameterization {pname!r} unknown; known: {', '.join(PARAMETERIZATIONS)}"
+            f"{path}: usdBrdf:parameterization {pname[:60]!r} unknown; known: {', '.join(PARAMETERIZATIONS)}"
         )
     axes = _parse_axes(path, _json(path, spec, "axes"), pname)
-    channels = _json(path, spec, "channels")
-    if not (isinstance(channels, list) and channels and all(isinstance(c, str) for c in channels)):
-        raise TableFormatError(f"{path}: usdBrdf:channels must be a non-empty JSON list of names")
-    if len(set(channels)) != len(channels) or set(channels) != set(spec.channelnames):
-        raise TableFormatError(
-            f"{path}: usdBrdf:channels says {channels}, the image has channels {list(spec.channelnames)}"
-        )
+    channels = _channels(path, spec, _json(path, spec, "channels"))
     units = _meta(path, spec, "units", str)
     if units != UNITS:
-        raise TableFormatError(f"{path}: usdBrdf:units expected {UNITS!r}, found {units!r}")
+        raise TableFormatError(f"{path}: usdBrdf:units expected {UNITS!r}, found {units[:60]!r}")
     provenance = _json(path, spec, "provenance")
     if not isinstance(provenance, dict):
         raise TableFormatError(f"{path}: usdBrdf:provenance must be a JSON object")
@@ -166,10 +195,6 @@ def _read_header(path: Path, spec) -> dict[str, Any]:
         )
     if spec.x != 0 or spec.y != 0 or spec.depth != 1:
         raise TableFormatError(f"{path}: data window must start at 0,0 with depth 1, found {spec.x},{spec.y} depth {spec.depth}")
-    if width * height * spec.nchannels > MAX_READ_VALUES:
-        raise TableFormatError(
-            f"{path}: {width}x{height}x{spec.nchannels} values exceed the limit of {MAX_READ_VALUES}"
-        )
     if str(spec.format) != "float":
         raise TableFormatError(f"{path}: pixel type expected float (32-bit), found {spec.format}")
     return {
@@ -178,65 +203,99 @@ def _read_header(path: Path, spec) -> dict[str, Any]:
     }
 
 
+def _channels(path: Path, spec, channels: Any) -> list[str]:
+    """usdBrdf:channels: the image's channel set, in table order: ``R, G, B``, ``Y`` or increasing
+    wavelengths, then optionally ``confidence`` (a swapped order would swap the colours)."""
+    if not (isinstance(channels, list) and channels and all(isinstance(c, str) for c in channels)):
+        raise TableFormatError(f"{path}: usdBrdf:channels must be a non-empty JSON list of names")
+    if len(set(channels)) != len(channels) or set(channels) != set(spec.channelnames):
+        raise TableFormatError(
+            f"{path}: usdBrdf:channels says {_short(channels)}, the image has channels {_short(list(spec.channelnames))}"
+        )
+    names = channels[:-1] if channels[-1] == CONFIDENCE else channels
+    waves = [wavelength_of(c) for c in names]
+    spectral = all(w is not None for w in waves) and all(b > a for a, b in zip(waves, waves[1:]))
+    if names not in (["R", "G", "B"], ["Y"]) and not (names and spectral):
+        raise TableFormatError(f"{path}: usdBrdf:channels {_short(channels)}: expected R, G, B or Y or increasing "
+                               f"wavelengths, then optionally confidence")
+    return channels
+
+
+def _short(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 100 else text[:97] + "..."
+
+
 def _parse_axes(path: Path, data: Any, pname: str) -> tuple[Axis, ...]:
     domains = PARAMETERIZATIONS[pname].domains
     if not isinstance(data, list) or len(data) != len(domains):
         raise TableFormatError(f"{path}: usdBrdf:axes must list {len(domains)} axes for {pname}")
-    axes = []
-    for entry, dom in zip(data, domains):
-        if not isinstance(entry, dict) or entry.get("name") != dom.name:
-            found = entry.get("name") if isinstance(entry, dict) else entry
-            raise TableFormatError(f"{path}: usdBrdf:axes expected axis {dom.name!r}, found {found!r}")
-        values = entry.get("values")
-        if not isinstance(values, list) or not all(isinstance(v, (int, float)) for v in values):
-            raise TableFormatError(f"{path}: usdBrdf:axes {dom.name}.values must be a list of numbers")
-        periodic = entry.get("periodic")
-        if periodic is not (dom.period is not None):
-            raise TableFormatError(
-                f"{path}: usdBrdf:axes {dom.name}.periodic expected {dom.period is not None}, found {periodic}"
-            )
-        if periodic and entry.get("period") != dom.period:
-            raise TableFormatError(
-                f"{path}: usdBrdf:axes {dom.name}.period expected {dom.period!r}, found {entry.get('period')!r}"
-            )
-        axis = Axis(dom.name, np.array(values, dtype=np.float64), dom.period)
-        try:
-            check_axis(axis, dom)
-        except Exception as e:
-            raise TableFormatError(f"{path}: usdBrdf:axes: {e}") from None
-        axes.append(axis)
-    return tuple(axes)
+    return tuple(_parse_axis(path, entry, dom) for entry, dom in zip(data, domains))
+
+
+def _parse_axis(path: Path, entry: Any, dom) -> Axis:
+    """One axis entry: its name, finite node values, and periodic/period agreeing with the domain."""
+    where = f"{path}: usdBrdf:axes {dom.name}"
+    if not isinstance(entry, dict) or entry.get("name") != dom.name:
+        found = entry.get("name") if isinstance(entry, dict) else entry
+        raise TableFormatError(f"{path}: usdBrdf:axes expected axis {dom.name!r}, found {_short(found)}")
+    values = entry.get("values")
+    if not isinstance(values, list) or not all(finite_number(v) for v in values):
+        raise TableFormatError(f"{where}.values must be a list of numbers (finite)")
+    periodic = entry.get("periodic")
+    if periodic is not (dom.period is not None):
+        raise TableFormatError(f"{where}.periodic expected {dom.period is not None}, found {_short(periodic)}")
+    if "period" not in entry:
+        raise TableFormatError(f"{where}.period missing (expected {dom.period!r})")
+    if entry["period"] != dom.period or isinstance(entry["period"], bool):
+        raise TableFormatError(f"{where}.period expected {dom.period!r}, found {_short(entry['period'])}")
+    axis = Axis(dom.name, np.array(values, dtype=np.float64), dom.period)
+    try:
+        check_axis(axis, dom)
+    except Exception as e:
+        raise TableFormatError(f"{path}: usdBrdf:axes: {e}") from None
+    return axis
 
 
 def _build_table(path: Path, header: dict[str, Any], pixels: np.ndarray, spec) -> BrdfTable:
     order = [list(spec.channelnames).index(c) for c in header["channels"]]
-    grid = from_atlas(pixels[..., order], tuple(len(a) for a in header["axes"]))
+    if order != list(range(len(order))):
+        pixels = pixels[..., order]
+    grid = from_atlas(pixels, tuple(len(a) for a in header["axes"]))
     names = header["channels"]
     _check_pixels(path, grid, names, header["axes"])
     conf = None
     if CONFIDENCE in names:
-        k = names.index(CONFIDENCE)
-        conf = grid[..., k]
-        grid = np.delete(grid, k, axis=-1)
-        names = [n for n in names if n != CONFIDENCE]
-        if not names:
-            raise TableFormatError(f"{path}: only a confidence channel, no value channels")
-    return BrdfTable(
-        header["parameterization"], header["axes"], grid, tuple(names), header["color_space"],
-        confidence=conf, provenance=header["provenance"], units=header["units"],
-    )
+        conf = np.ascontiguousarray(grid[..., -1])
+        grid = grid[..., :-1]
+        names = names[:-1]
+    grid = np.ascontiguousarray(grid)
+    del pixels
+    for a in (grid, conf):
+        if a is not None:
+            a.flags.writeable = False  # the table shares them: no second copy
+    try:
+        return BrdfTable(
+            header["parameterization"], header["axes"], grid, tuple(names), header["color_space"],
+            confidence=conf, provenance=header["provenance"], units=header["units"],
+        )
+    except TableFormatError:
+        raise
+    except TableError as e:
+        raise TableFormatError(f"{path}: {e}") from None
 
 
 def _check_pixels(path: Path, grid: np.ndarray, names: list[str], axes: tuple[Axis, ...]) -> None:
     """NaN, Inf or negative values (or confidence outside [0, 1]) raise, naming the first cell."""
     for k, name in enumerate(names):
         ch = grid[..., k]
-        hi = 1.0 if name == CONFIDENCE else np.inf
+        hi = 1.0 if name == CONFIDENCE else MAX_VALUE
         bad = ~np.isfinite(ch) | (ch < 0.0) | (ch > hi)
         if np.any(bad):
             idx = np.unravel_index(int(np.argmax(bad)), ch.shape)
             where = ", ".join(f"{a.name}={np.degrees(a.values[i]):.4g} deg" for a, i in zip(axes, idx))
-            allowed = "[0, 1]" if name == CONFIDENCE else "finite and >= 0"
+            allowed = "[0, 1]" if name == CONFIDENCE else f"<= {MAX_VALUE:g} 1/sr" if np.isfinite(ch[idx]) and ch[idx] > hi \
+                else "finite and >= 0"
             raise TableFormatError(
                 f"{path}: channel {name}: {int(bad.sum())} values not {allowed}, first {ch[idx]} at {where}"
             )

@@ -28,12 +28,15 @@ import numpy as np
 from ...atomic import write_bytes_atomic
 from ...color.names import LINEAR_REC709
 from ...errors import TableFormatError
-from ..brdf_table import Axis, BrdfTable
+from ...readers import read_regular_bytes
+from ..brdf_table import MAX_VALUE, Axis, BrdfTable
+from .exr import MAX_READ_VALUES
 
 MAGIC = b"NVIDIA ARC MBSDF V1"
 PARAMETERIZATION = "incidentOutgoingIsotropic"
 _MAX_HEADER = 1 << 16
-_MAX_FILE_BYTES = 1 << 31
+#: The largest file read (it is read whole): two float32 blocks of MAX_READ_VALUES plus the header.
+MAX_FILE_BYTES = 2 * 4 * MAX_READ_VALUES + (1 << 16)
 _MAX_RES = 4096
 _BLOCKS = (b"MBSDF_DATA", b"MBSDF_DATA_REFLECTION", b"MBSDF_DATA_TRANSMISSION")
 
@@ -68,7 +71,7 @@ def _parse_header(path: Path, data: bytes) -> tuple[dict[str, str], int]:
         pos = end + 1
 
 
-def _read_block(path: Path, data: bytes, pos: int) -> tuple[str, np.ndarray, int]:
+def _read_block(path: Path, data: bytes, pos: int, max_values: int = MAX_READ_VALUES) -> tuple[str, np.ndarray, int]:
     """One data block at ``pos``: its name, values ``(rt, rt, rp, C)`` and the next offset."""
     end = data.find(b"\n", pos, pos + 64)
     if end < 0 or data[pos:end].rstrip(b"=") not in _BLOCKS or not data[pos:end].endswith(b"="):
@@ -90,32 +93,29 @@ def _read_block(path: Path, data: bytes, pos: int) -> tuple[str, np.ndarray, int
             f"{path}: {name}: header says {res_theta}x{res_theta}x{res_phi}x{nc} values "
             f"({4 * count} bytes), the file holds {len(data) - start} bytes after it"
         )
+    if count > max_values:
+        raise TableFormatError(f"{path}: {name}: header says {res_theta}x{res_theta}x{res_phi}x{nc} values, more "
+                               f"than the limit of {max_values} (raise it with max_values)")
     values = np.frombuffer(data, "<f4", count, start).reshape(res_theta, res_theta, res_phi, nc)
     return name, values, start + 4 * count
 
 
-def _file_bytes(path: Path) -> bytes:
-    """The whole file; the header's claims are checked against its length before any array exists."""
-    size = path.stat().st_size
-    if size > _MAX_FILE_BYTES:
-        raise TableFormatError(f"{path}: {size} bytes is larger than the {_MAX_FILE_BYTES}-byte limit")
-    return path.read_bytes()
+def read_table_mbsdf(path: str | os.PathLike, max_values: int = MAX_READ_VALUES) -> BrdfTable:
+    """Read the reflection block of an ``.mbsdf`` file as an ``incidentOutgoingIsotropic`` table.
 
-
-def read_table_mbsdf(path: str | os.PathLike) -> BrdfTable:
-    """Read the reflection block of an ``.mbsdf`` file as an ``incidentOutgoingIsotropic`` table."""
+    Non-finite values and values above :data:`MAX_VALUE` (1/sr) are refused; negative
+    values are clamped to 0, counted and warned about."""
     path = Path(path)
-    data = _file_bytes(path)
+    data = read_regular_bytes(path, "mbsdf table", TableFormatError, MAX_FILE_BYTES)
     keys, pos = _parse_header(path, data)
     blocks: dict[str, np.ndarray] = {}
     while pos < len(data):
-        name, values, pos = _read_block(path, data, pos)
+        name, values, pos = _read_block(path, data, pos, max_values)
         blocks[name] = values
     reflection = blocks.get("MBSDF_DATA_REFLECTION", blocks.get("MBSDF_DATA"))
     if reflection is None:
-        raise TableFormatError(f"{path}: no reflection block (found {', '.join(blocks)})")
-    if not np.all(np.isfinite(reflection)):
-        raise TableFormatError(f"{path}: {int((~np.isfinite(reflection)).sum())} non-finite values")
+        raise TableFormatError(f"{path}: no reflection block (found {', '.join(blocks) or 'none'})")
+    _check_block(path, reflection)
     n_neg = int((reflection < 0).sum())
     res_theta, _, res_phi, nc = reflection.shape
     report = {
@@ -135,6 +135,16 @@ def read_table_mbsdf(path: str | os.PathLike) -> BrdfTable:
         ("R", "G", "B") if nc == 3 else ("Y",), LINEAR_REC709,
         provenance={"source": "mbsdf", "file": path.name, "header": keys, "import": report},
     )
+
+
+def _check_block(path: Path, values: np.ndarray) -> None:
+    """Non-finite values, and values too large to be a BRDF (a flipped high exponent bit), name the first one."""
+    bad = ~np.isfinite(values) | (values > MAX_VALUE)
+    if np.any(bad):
+        idx = np.unravel_index(int(np.argmax(bad)), values.shape)
+        raise TableFormatError(f"{path}: {int(bad.sum())} values non-finite or above {MAX_VALUE:g} 1/sr, first "
+                               f"{float(values[idx])!r} at (theta_in, theta_out, phi, channel) index "
+                               f"{tuple(int(i) for i in idx)}")
 
 
 def node_reciprocity_error(values: np.ndarray) -> float:

@@ -28,7 +28,9 @@ import numpy as np
 from ...atomic import write_bytes_atomic
 from ...color.names import LINEAR_REC709
 from ...errors import TableFormatError
-from ..brdf_table import Axis, BrdfTable
+from ...readers import open_regular
+from ..brdf_table import MAX_VALUE, Axis, BrdfTable
+from .exr import MAX_READ_VALUES
 
 SCALE = np.array([1.0 / 1500.0, 1.15 / 1500.0, 1.66 / 1500.0])
 MERL_DIMS = (90, 90, 180)
@@ -47,36 +49,61 @@ def merl_axes(dims: tuple[int, int, int] = MERL_DIMS) -> tuple[Axis, ...]:
     )
 
 
-def read_table_merl(path: str | os.PathLike) -> BrdfTable:
-    """Read a MERL ``.binary`` file; the header is checked against the file size first."""
+def read_table_merl(path: str | os.PathLike, max_values: int = MAX_READ_VALUES) -> BrdfTable:
+    """Read a MERL ``.binary`` file; the header is checked against the file size first.
+
+    Non-finite values and values above :data:`MAX_VALUE` (1/sr) are refused; negative
+    values are MERL's invalid samples, and those other than its -1 marker are counted
+    (``provenance["import"]["unusual_negative"]``) with a warning."""
     path = Path(path)
-    size = path.stat().st_size
-    with open(path, "rb") as f:
-        head = f.read(_HEADER)
-        if len(head) < _HEADER:
-            raise TableFormatError(f"{path}: {size} bytes is too short for the 12-byte MERL header")
-        dims = tuple(int(d) for d in np.frombuffer(head, "<i4"))
-        if not all(1 <= d <= _MAX_DIM for d in dims):
-            raise TableFormatError(f"{path}: header dimensions {dims} outside [1, {_MAX_DIM}]")
-        n = dims[0] * dims[1] * dims[2]
-        expected = _HEADER + 3 * n * 8
-        if size != expected:
-            raise TableFormatError(
-                f"{path}: header says {'x'.join(map(str, dims))} samples ({expected} bytes), file has {size} bytes"
-            )
-        raw = np.fromfile(f, dtype="<f8", count=3 * n)
+    with open_regular(path, "MERL table", TableFormatError) as f:
+        size = os.fstat(f.fileno()).st_size
+        dims = _dims(path, f.read(_HEADER), size, max_values)
+        raw = np.fromfile(f, dtype="<f8", count=3 * int(np.prod(dims)))
     planes = raw.reshape(3, *dims)
-    if not np.all(np.isfinite(planes)):
-        raise TableFormatError(f"{path}: {int((~np.isfinite(planes)).sum())} non-finite values")
+    _check_planes(path, planes)
     valid = np.all(planes >= 0.0, axis=0)
     values = np.where(valid, planes, 0.0) * SCALE[:, None, None, None]
     values = np.moveaxis(values, 0, -1).astype(np.float32)
     n_invalid = int((~valid).sum())
+    unusual = int(((planes < 0.0) & (planes != -1.0)).sum())
+    if unusual:
+        warnings.warn(f"{path}: {unusual} negative values other than MERL's -1 invalid marker read as invalid "
+                      f"(a flipped sign bit reads the same way)", stacklevel=2)
     return BrdfTable(
         PARAMETERIZATION, merl_axes(dims), values, ("R", "G", "B"), LINEAR_REC709,
         confidence=valid.astype(np.float32) if n_invalid else None,
-        provenance={"source": "merl", "file": path.name, "import": {"invalid_samples": n_invalid}},
+        provenance={"source": "merl", "file": path.name,
+                    "import": {"invalid_samples": n_invalid, "unusual_negative": unusual}},
     )
+
+
+def _dims(path: Path, head: bytes, size: int, max_values: int) -> tuple[int, int, int]:
+    """The header's dims, checked against ``max_values`` and the exact file size, before any allocation."""
+    if len(head) < _HEADER:
+        raise TableFormatError(f"{path}: {size} bytes is too short for the 12-byte MERL header")
+    dims = tuple(int(d) for d in np.frombuffer(head, "<i4"))
+    if not all(1 <= d <= _MAX_DIM for d in dims):
+        raise TableFormatError(f"{path}: header dimensions {dims} outside [1, {_MAX_DIM}]")
+    n = dims[0] * dims[1] * dims[2]
+    expected = _HEADER + 3 * n * 8
+    if size != expected:
+        raise TableFormatError(
+            f"{path}: header says {'x'.join(map(str, dims))} samples ({expected} bytes), file has {size} bytes"
+        )
+    if 3 * n > max_values:
+        raise TableFormatError(f"{path}: header says {'x'.join(map(str, dims))}x3 values, more than the limit of "
+                               f"{max_values} (raise it with max_values)")
+    return dims
+
+
+def _check_planes(path: Path, planes: np.ndarray) -> None:
+    """Non-finite values, and values too large to be a BRDF (a flipped high exponent bit), name the first one."""
+    bad = ~np.isfinite(planes) | (planes * SCALE[:, None, None, None] > MAX_VALUE)
+    if np.any(bad):
+        c, *idx = np.unravel_index(int(np.argmax(bad)), planes.shape)
+        raise TableFormatError(f"{path}: {int(bad.sum())} values non-finite or above {MAX_VALUE:g} 1/sr, first "
+                               f"{planes[(c, *idx)]!r} in channel {'RGB'[c]} at index {tuple(int(i) for i in idx)}")
 
 
 def write_table_merl(table: BrdfTable, path: str | os.PathLike) -> None:
