@@ -73,3 +73,64 @@ def test_a_coarse_scan_never_takes_its_highlights_for_outliers(material):
     coarse = load_plan(REPO / "assets" / "plans" / "quick.toml")
     raw, _ = simulate_raw(material, coarse.points, seed=3, defects=Defects(noise=0.01, outlier_rate=0.0))
     assert detect_outliers(raw).sum() == 0
+
+
+# --- irregular scans shaped like real instrument logs (issue 16, point 6) -------------------
+
+GRAZING_DEG = 75.0
+FALSE_FLAGS_MAX = 0.005
+
+
+@pytest.fixture(scope="module")
+def irregular_fabric_plan():
+    """The shipped irregular fabric plan's azimuths, holes and jitter on 3 of its 9 directions."""
+    import dataclasses
+    from pathlib import Path
+
+    from usd_brdf.device.irregular import irregular_plan_text
+    from usd_brdf.device.plan import parse_plan
+    from tests.resample.test_irregular import _make_plans
+
+    spec = dataclasses.replace(_make_plans()["irregular_fabric"], incidents=((0.0, 0.0), (25.0, 95.0), (50.0, 30.0)))
+    return parse_plan(irregular_plan_text(spec), Path("reduced.toml"))
+
+
+def _grazing(raw, truth):
+    return (np.degrees(raw.theta_o) > GRAZING_DEG) & ~np.array([k is not None for k in truth["outlier"]])
+
+
+@pytest.mark.parametrize("material", ["silk_lining", "cotton_shirt", "wool_suit"])
+@pytest.mark.parametrize("rate", [0.002, 0.02])
+def test_irregular_scans_precision_recall_peaks_and_grazing(material, rate, irregular_fabric_plan):
+    raw, truth = simulate_raw(material, irregular_fabric_plan.points, seed=int(rate * 1e4) + 1,
+                              defects=Defects(noise=0.01, outlier_rate=rate, jitter_deg=0.1))
+    flagged = detect_outliers(raw)
+    precision, recall, peak_flagged, peaks = scores(raw, truth, flagged)
+    assert precision >= PRECISION_MIN and recall >= RECALL_MIN, (precision, recall)
+    assert peaks > 10 and peak_flagged == 0
+    assert not np.any(flagged & _grazing(raw, truth))
+
+
+@pytest.mark.parametrize("material", ["silk_lining", "cotton_shirt", "wool_suit", "coating"])
+def test_clean_irregular_scans_are_hardly_flagged(material, irregular_fabric_plan):
+    plan = load_plan(REPO / "assets" / "plans" / "irregular_coating.toml") if material == "coating" \
+        else irregular_fabric_plan
+    raw, truth = simulate_raw(material, plan.points, seed=1, defects=Defects(noise=0.01, outlier_rate=0.0, jitter_deg=0.1))
+    flagged = detect_outliers(raw)
+    assert flagged.mean() <= FALSE_FLAGS_MAX and not np.any(flagged & _grazing(raw, truth))
+    assert scores(raw, truth, flagged)[2] == 0
+
+
+def test_two_close_azimuths_are_two_planes_and_a_sample_beyond_a_hole_is_not_judged():
+    theta = np.radians(np.arange(0.0, 80.0, 2.5))
+    a = 0.05 + np.cos(theta) ** 4          # plane 1 at phi_o 190 deg
+    b = 0.5 * a                            # plane 2 at 191.5 deg: same stations, half the value
+    th = np.concatenate([theta + 1e-3, theta[2:]])
+    ph = np.radians(np.concatenate([np.full(len(theta), 190.0), np.full(len(theta) - 2, 191.5)]))
+    v = np.concatenate([a, b[2:]])
+    lone = np.radians(85.0)                # after a 10-station hole, well above the trend
+    th, ph, v = np.append(th, lone), np.append(ph, np.radians(190.0)), np.append(v, 0.4)
+    keep = (th < np.radians(40)) | (th > np.radians(84))  # the hole: 40-82.5 deg missing in both planes
+    raw = RawSamples(np.full(keep.sum(), 0.6), np.zeros(keep.sum()), th[keep], ph[keep],
+                     np.tile(v[keep, None], (1, 3)))
+    assert detect_outliers(raw).sum() == 0

@@ -22,20 +22,31 @@ smooth, roughly quadratic bump:
    azimuth, at the same theta_o) do not show the same value: a genuine feature
    that crosses planes is not an outlier.
 
+Runs are the planes of :mod:`usd_brdf.raw.structure` (2 deg tolerance), split again
+at ``PLANE_SPLIT_DEG`` (0.5 deg, five times a real instrument's 0.1 deg positioning
+jitter) so that two close azimuths of an irregular scan are not read as one
+zig-zagging run. Neighbours further than ``MAX_GAP_STEPS`` run steps (at least
+``MIN_GAP_DEG``) away, across a hole, predict nothing: a sample alone beyond a hole
+is never judged along its run.
+
 Values are f in 1/sr; theta in radians. Non-finite values are flagged as such by
 RawSamples and never used as neighbours.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
 from ..raw import Flag, RawSamples
-from ..raw.structure import Incident, Run, incident_directions
+from ..raw.structure import Incident, Run, _cluster_azimuth, incident_directions
 
 TINY = 1e-12  # 1/sr: the floor under log values (drop-outs to 0 stay finite in log space)
+PLANE_SPLIT_DEG = 0.5   # azimuths further apart than this are different planes
+POLE_DEG = 2.0          # samples this close to the pole belong to every plane through it
+MAX_GAP_STEPS = 4.0     # neighbours beyond this many median steps (a hole) predict nothing ...
+MIN_GAP_DEG = 10.0      # ... but a gap below this is never a hole
 
 
 @dataclass(frozen=True)
@@ -87,16 +98,19 @@ def _quadratic_ls_at_zero(t: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.linalg.solve(ata, aty)[:, 2, :]
 
 
-def _residuals(theta: np.ndarray, y: np.ndarray, usable: np.ndarray) -> np.ndarray:
+def _residuals(theta: np.ndarray, y: np.ndarray, usable: np.ndarray, max_gap: float = np.inf) -> np.ndarray:
     """The smallest leave-one-out log residual per sample over several neighbour subsets.
 
     Candidates: a least-squares quadratic through two usable neighbours on each side,
     a line through the nearest on each side, and line and quadratic extrapolations
     from two or three neighbours on one side. A genuine sample next to an outlier
     keeps at least one clean candidate; a true outlier disagrees with all of them.
-    NaN where no candidate exists.
+    Neighbours further than ``max_gap`` (radians) are not used. NaN where no
+    candidate exists.
     """
     prev, nxt = _neighbours(usable)
+    far = lambda j: np.where(j >= 0, np.abs(theta[np.maximum(j, 0)] - theta[:, None]) > max_gap, False)  # noqa: E731
+    prev, nxt = (np.where(np.maximum.accumulate(far(j), axis=1), -1, j) for j in (prev, nxt))
     def t(j):  # offsets in theta from each sample to its neighbour(s) j
         return theta[np.maximum(j, 0)] - (theta[:, None] if j.ndim == 2 else theta)
 
@@ -106,7 +120,9 @@ def _residuals(theta: np.ndarray, y: np.ndarray, usable: np.ndarray) -> np.ndarr
     cands, valid = [], []
     both2 = (prev[:, 1] >= 0) & (nxt[:, 1] >= 0)
     nb = np.stack([prev[:, 1], prev[:, 0], nxt[:, 0], nxt[:, 1]], axis=1)
-    cands.append(_quadratic_ls_at_zero(t(nb), v(nb)))
+    quad = np.full(y.shape, np.nan)
+    quad[both2] = _quadratic_ls_at_zero(t(nb)[both2], v(nb)[both2])
+    cands.append(quad)
     valid.append(both2)
     cands.append(_lagrange_at_zero([t(prev[:, 0]), t(nxt[:, 0])], [v(prev[:, 0]), v(nxt[:, 0])]))
     valid.append((prev[:, 0] >= 0) & (nxt[:, 0] >= 0))
@@ -131,12 +147,19 @@ def _one_sided(usable: np.ndarray) -> np.ndarray:
     return (before == 0) | (after == 0)
 
 
+def _median_step(theta: np.ndarray) -> float:
+    """The run's typical theta_o spacing (radians; 0 for a single sample)."""
+    return float(np.median(np.diff(theta))) if len(theta) > 1 else 0.0
+
+
 def _run_residuals(samples: RawSamples, run: Run, exclude: np.ndarray) -> np.ndarray:
     """Per-sample, per-channel log residuals along ``run`` (NaN where no prediction was possible)."""
     idx = run.index
     y = np.log(np.maximum(samples.values[idx], TINY))
     usable = ~exclude[idx] & np.all(np.isfinite(samples.values[idx]), axis=1)
-    return _residuals(samples.theta_o[idx], y, usable)
+    theta = samples.theta_o[idx]
+    max_gap = max(MAX_GAP_STEPS * _median_step(theta), np.radians(MIN_GAP_DEG))
+    return _residuals(theta, y, usable, max_gap)
 
 
 def _noise(samples: RawSamples, idx: np.ndarray, resid: np.ndarray) -> np.ndarray:
@@ -182,7 +205,7 @@ def _ratio(samples: RawSamples, run: Run, usable_not: np.ndarray, params: Outlie
     resid = _run_residuals(samples, run, usable_not)
     # A local polynomial's error grows with the sample spacing: on coarser runs the floor
     # grows in proportion, so a coarsely sampled highlight is never taken for a spike.
-    step = np.degrees(np.median(np.diff(samples.theta_o[run.index]))) if len(run.index) > 1 else 0.0
+    step = np.degrees(_median_step(samples.theta_o[run.index]))
     floor = params.min_log_ratio * max(1.0, step / params.validated_step_deg)
     limit = np.maximum(params.k * _noise(samples, run.index, resid), floor)
     usable = ~usable_not[run.index] & np.all(np.isfinite(samples.values[run.index]), axis=1)
@@ -213,13 +236,35 @@ def _run_outliers(samples: RawSamples, run: Run, base: np.ndarray, params: Outli
     return kept
 
 
+def _split_planes(samples: RawSamples, group: Incident) -> Incident:
+    """``group`` with each run split where its azimuths form separate planes ``PLANE_SPLIT_DEG`` apart.
+
+    Samples within ``POLE_DEG`` of the pole join every part; a part needs 3 samples of
+    its own, else the run stays whole.
+    """
+    runs = []
+    for run in group.runs:
+        pole = run.index[samples.theta_o[run.index] < np.radians(POLE_DEG)]
+        rest = run.index[samples.theta_o[run.index] >= np.radians(POLE_DEG)]
+        labels = _cluster_azimuth(samples.phi_o[rest], np.radians(PLANE_SPLIT_DEG)) if len(rest) else np.zeros(0, int)
+        parts = [rest[labels == k] for k in np.unique(labels)]
+        if len(parts) < 2 or min(len(p) for p in parts) < 3:
+            runs.append(run)
+            continue
+        for part in parts:
+            member = np.concatenate([pole, part])
+            member = member[np.argsort(samples.theta_o[member], kind="stable")]
+            runs.append(Run(float(np.mean(samples.phi_o[part])), member))
+    return replace(group, runs=tuple(sorted(runs, key=lambda r: r.phi_o)))
+
+
 def detect_outliers(samples: RawSamples, params: OutlierParams = OutlierParams(),
                     exclude: np.ndarray | None = None) -> np.ndarray:
     """Boolean mask ``(N,)`` of automatic outliers; ``exclude`` marks samples not to trust as neighbours."""
     n = len(samples)
     base = np.zeros(n, bool) if exclude is None else np.asarray(exclude, bool).copy()
     base |= (samples.flags & (int(Flag.NON_FINITE) | int(Flag.SATURATED))) != 0
-    groups = incident_directions(samples)
+    groups = [_split_planes(samples, g) for g in incident_directions(samples)]
     candidates = np.zeros(n, bool)
     for group in groups:
         for run in group.runs:
