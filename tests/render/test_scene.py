@@ -236,3 +236,34 @@ def test_broken_mesh_topology_is_an_error(tmp_path):
             point3f[] points = [(0,0,0), (1,0,0), (1,1,0)]
     }
 }''')
+
+
+def test_a_table_read_from_a_usdz_leaves_no_temporary_folder_behind(tmp_path, monkeypatch):
+    import tempfile
+
+    from usd_brdf.models import Lambert
+    from usd_brdf.table import BrdfTable
+    from usd_brdf.table.formats import write_table
+    from usd_brdf.usd.publish import publish
+    from tests.render import scenes
+
+    table = tmp_path / "white.exr"
+    write_table(BrdfTable.from_model(Lambert(albedo=1.0), "incidentOutgoingIsotropic", (6, 12, 12)), table)
+    publish(table, "white", tmp_path / "assets", usdz=True)
+    usdz = next((tmp_path / "assets").rglob("*.usdz"))
+    path = scenes.sphere_in_dome(tmp_path / "scene.usda", material=str(usdz))
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))      # this test's own temporary folder, counted alone
+    before = sorted(temp.iterdir())
+    scene = load_scene(path, working_space="Linear Rec.709 (sRGB)")
+    load_scene(path, working_space="Linear Rec.709 (sRGB)")
+    assert [m.kind for m in scene.materials] == ["measured"]     # the table was read, out of the package
+    assert sorted(temp.iterdir()) == before == []
+
+
+def test_the_scene_error_is_the_errors_module_s():
+    from usd_brdf import errors
+    from usd_brdf.render import scene, texture
+
+    assert scene.SceneError is texture.SceneError is errors.SceneError and issubclass(SceneError, errors.UsdBrdfError)

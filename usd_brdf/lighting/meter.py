@@ -17,10 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..color.luminance import LUMA_REC709
+from ..latlong import directions as latlong_directions
 from . import LightingError
-from .mirrorball import latlong_directions
-
-LUMA_REC709 = np.array([0.2126, 0.7152, 0.0722])
 UP = (0.0, 1.0, 0.0)                      # UsdLux DomeLight lat-long: +Y is up
 
 

@@ -12,7 +12,7 @@ is the blind spot, where one ball shows nothing usable.
 
 **World frame.** ``view_dir`` is the direction the camera looks (world), ``up`` the
 world up (+Y, UsdLux's pole). The lat-long probe follows UsdLux DomeLight's
-convention, the OpenEXR lat-long map (:mod:`usd_brdf.render.environment`): +Y up;
+convention, the OpenEXR lat-long map (:mod:`usd_brdf.latlong`): +Y up;
 longitude 0 at +Z and +pi/2 at +X. So a probe unwrapped here and put on a DomeLight
 lights the scene from where the light really was.
 
@@ -30,6 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..color.luminance import LUMA_REC709
+from ..latlong import directions as latlong_directions
+from ..latlong import lookup
 from . import LightingError
 
 DEFAULT_RIM = 0.985            # usable fraction of the ball's radius (the rim is compressed and soft)
@@ -71,7 +74,7 @@ def detect_ball(photo: np.ndarray) -> tuple[tuple[float, float], float]:
     from scipy.ndimage import map_coordinates
 
     h, w = photo.shape[:2]
-    lum = np.asarray(photo[:, :, :3], dtype=np.float64) @ np.array([0.2126, 0.7152, 0.0722])
+    lum = np.asarray(photo[:, :, :3], dtype=np.float64) @ LUMA_REC709
     log = np.log(np.maximum(lum, 1e-4))
     lo, hi = np.percentile(log, [1.0, 99.5])
     u8 = np.clip((log - lo) / max(hi - lo, 1e-9) * 255.0, 0, 255).astype(np.uint8)
@@ -101,14 +104,6 @@ def detect_ball(photo: np.ndarray) -> tuple[tuple[float, float], float]:
         off = np.abs(np.hypot(points[:, 0] - cx, points[:, 1] - cy) - r)
         points = points[off < max(1.0, 3.0 * float(np.median(off)))]
     return (float(cx), float(cy)), r
-
-
-def latlong_directions(width: int, height: int) -> np.ndarray:
-    """World directions (H, W, 3) at the lat-long pixel centres (UsdLux / OpenEXR convention)."""
-    lon = np.pi - 2.0 * np.pi * (np.arange(width) + 0.5) / width
-    lat = 0.5 * np.pi - np.pi * (np.arange(height) + 0.5) / height
-    la, lo = np.meshgrid(lat, lon, indexing="ij")
-    return np.stack([np.cos(la) * np.sin(lo), np.sin(la), np.cos(la) * np.cos(lo)], axis=-1)
 
 
 def ball_pixels(ball: Ball, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -216,10 +211,7 @@ def fill(unwrapped: Unwrapped, iterations: int = 400) -> np.ndarray:
 def render_ball(probe_radiance, ball: Ball, size: int, reflectance: float = 1.0) -> np.ndarray:
     """A photograph (size x size, float32 linear) of a mirror ball under a probe: what the
     set photographer's camera records (ground truth for tests)."""
-    from ..render.environment import Environment
-
-    env = Environment(probe_radiance)
     refl, on = reflected_directions(ball, (size, size))
     out = np.zeros((size, size, 3))
-    out[on] = env.eval(refl[on].reshape(-1, 3)) * reflectance
+    out[on] = lookup(probe_radiance, refl[on].reshape(-1, 3)) * reflectance
     return out.astype(np.float32)

@@ -130,7 +130,7 @@ def plain_probe(src: str | os.PathLike, dst: str | os.PathLike) -> Path:
     import OpenImageIO as oiio
 
     from ..atomic import atomic_path
-    from .scene import read_latlong
+    from ..latlong import read_latlong
 
     pixels = read_latlong(str(src))
     spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], 3, oiio.FLOAT)

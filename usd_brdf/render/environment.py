@@ -1,20 +1,16 @@
 """The lat-long environment of a DomeLight: lookup and importance sampling.
 
-Orientation is UsdLux's (the OpenEXR lat-long convention): in the dome's frame, +Y
-is the top pole; pixel column ``x`` is longitude ``pi - 2 pi (x + 0.5) / W`` and row
-``y`` latitude ``pi/2 - pi (y + 0.5) / H``; latitude 0, longitude 0 is +Z and
-longitude +pi/2 is +X:
-
-    d = (cos(lat) sin(lon), sin(lat), cos(lat) cos(lon))
-
-Radiance is interpolated bilinearly between pixel centres (as Mitsuba 3 does); the
-sampling density is piecewise constant per pixel, and both agree on which pixel a
-direction falls in. Sampling draws a pixel with probability proportional to
-sin(theta) times the largest luminance among the pixel and its 8 neighbours (all
-that bilinear interpolation inside it can reach; Walker's alias method, Vose's
-construction: O(1) per sample), then a uniform point in it; the density per
-steradian is ``p_pixel W H / (2 pi^2 sin(theta))``. Radiance over density stays
-bounded, so a one-pixel sun in the probe makes no fireflies.
+Orientation, pixel layout and bilinear lookup are :mod:`usd_brdf.latlong`'s (UsdLux's
+convention, the OpenEXR lat-long map: +Y the top pole, longitude 0 at +Z, +pi/2 at
++X); ``to_world`` turns the dome's frame into world space. Radiance is interpolated
+bilinearly between pixel centres (as Mitsuba 3 does); the sampling density is
+piecewise constant per pixel, and both agree on which pixel a direction falls in.
+Sampling draws a pixel with probability proportional to sin(theta) times the largest
+Rec.709 luminance among the pixel and its 8 neighbours (all that bilinear
+interpolation inside it can reach; Walker's alias method, Vose's construction: O(1)
+per sample), then a uniform point in it; the density per steradian (no cosine) is
+``p_pixel W H / (2 pi^2 sin(theta))``. Radiance over density stays bounded, so a
+one-pixel sun in the probe makes no fireflies.
 """
 
 from __future__ import annotations
@@ -24,7 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-LUMA = np.array([0.2126, 0.7152, 0.0722])     # Rec.709 weights: only used to build the sampling density
+from ..color.luminance import LUMA_REC709
+from ..latlong import bilinear, direction_to_uv, uv_to_direction
 
 
 @dataclass(frozen=True)
@@ -42,7 +39,7 @@ class Environment:
         object.__setattr__(self, "to_world", np.ascontiguousarray(self.to_world, dtype=np.float64))
         h, w, _ = rad.shape
         sin_theta = np.sin(np.pi * (np.arange(h) + 0.5) / h)
-        luminance = np.maximum(rad.astype(np.float64) @ LUMA, 0.0)
+        luminance = np.maximum(rad.astype(np.float64) @ LUMA_REC709, 0.0)   # only shapes the density
         # Bilinear radiance inside a pixel mixes its 3x3 neighbours: weighting each pixel by
         # the brightest of them bounds radiance / pdf, so a one-pixel sun makes no fireflies.
         padded = np.pad(luminance, ((1, 1), (0, 0)), mode="edge")
@@ -131,24 +128,6 @@ def _vose(scaled, prob, alias):
         prob[small[k]] = 1.0
 
 
-@njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _bilinear(flat, w, h, u, v, out, k):
-    """Bilinear radiance at lat-long coordinates (u, v) in [0, 1]: pixel centres at
-    (x + 0.5) / W, wrapping in longitude and clamping in latitude (as Mitsuba 3's envmap)."""
-    x = u * w - 0.5
-    y = min(max(v * h - 0.5, 0.0), h - 1.0)
-    x0 = int(np.floor(x))
-    y0 = min(int(np.floor(y)), h - 1)
-    fx, fy = x - x0, y - y0
-    x1 = (x0 + 1) % w
-    x0 = x0 % w
-    y1 = min(y0 + 1, h - 1)
-    for a in range(3):
-        top = (1.0 - fx) * flat[y0 * w + x0, a] + fx * flat[y0 * w + x1, a]
-        bottom = (1.0 - fx) * flat[y1 * w + x0, a] + fx * flat[y1 * w + x1, a]
-        out[k, a] = (1.0 - fy) * top + fy * bottom
-
-
 @njit(cache=True, nogil=True, error_model="numpy")
 def _sample(prob, alias, p_pixel, flat, w, h, rot, u1, u2, d_out, rad_out, pdf_out):
     n_pix = w * h
@@ -163,13 +142,10 @@ def _sample(prob, alias, p_pixel, flat, w, h, rot, u1, u2, d_out, rad_out, pdf_o
         row, col = cell // w, cell % w
         u = (col + min(max(v, 0.0), 1.0)) / w
         vv = (row + u2[k]) / h
-        lon = np.pi - 2.0 * np.pi * u
-        lat = 0.5 * np.pi - np.pi * vv
-        cl = np.cos(lat)
-        dx, dy, dz = cl * np.sin(lon), np.sin(lat), cl * np.cos(lon)
+        dx, dy, dz, cl = uv_to_direction(u, vv)
         for a in range(3):
             d_out[k, a] = dx * rot[0, a] + dy * rot[1, a] + dz * rot[2, a]
-        _bilinear(flat, w, h, u, vv, rad_out, k)
+        bilinear(flat, w, h, u, vv, rad_out, k)
         pdf_out[k] = p_pixel[cell] * n_pix / (2.0 * np.pi * np.pi * max(cl, 1e-12))
 
 
@@ -180,12 +156,9 @@ def _lookup(p_pixel, flat, w, h, rot, d, rad_out, pdf_out):
         x = d[k, 0] * rot[0, 0] + d[k, 1] * rot[0, 1] + d[k, 2] * rot[0, 2]
         y = d[k, 0] * rot[1, 0] + d[k, 1] * rot[1, 1] + d[k, 2] * rot[1, 2]
         z = d[k, 0] * rot[2, 0] + d[k, 1] * rot[2, 1] + d[k, 2] * rot[2, 2]
-        lon = np.arctan2(x, z)
-        lat = np.arcsin(min(max(y, -1.0), 1.0))
-        u = (np.pi - lon) / (2.0 * np.pi)
-        v = (0.5 * np.pi - lat) / np.pi
+        u, v, cl = direction_to_uv(x, y, z)
         col = min(max(int(u * w), 0), w - 1)
         row = min(max(int(v * h), 0), h - 1)
         cell = row * w + col
-        _bilinear(flat, w, h, u, v, rad_out, k)
-        pdf_out[k] = p_pixel[cell] * n_pix / (2.0 * np.pi * np.pi * max(np.cos(lat), 1e-12))
+        bilinear(flat, w, h, u, v, rad_out, k)
+        pdf_out[k] = p_pixel[cell] * n_pix / (2.0 * np.pi * np.pi * max(cl, 1e-12))

@@ -1,10 +1,9 @@
 """Rendering a USD stage to an image: samples in fixed chunks, merged in a fixed order.
 
-The ``spp`` samples of every pixel are cut into chunks of ``CHUNK_SPP`` (the last may
-be shorter); each chunk is the per-pixel sum over its samples, and the image is the
-sum of the chunks in chunk order divided by ``spp``. The chunks do not depend on who
+The chunking and the merge are :mod:`.chunks`'s: the chunks do not depend on who
 renders them, threads here or Dask workers (:mod:`.distributed`), so a seed gives
-one image, bit for bit, whatever the number of workers.
+one image, bit for bit, whatever the number of workers. Images are (H, W, 3)
+float32 radiance, W/(m^2 sr), in the scene's working colour space.
 """
 
 from __future__ import annotations
@@ -17,9 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import SceneError
+from ..usd import register
+from . import rng
+from .chunks import chunks, merge
+from .distributed import render_distributed
+from .scene import load_scene
 from .tracer import RenderSettings, Tracer
-
-CHUNK_SPP = 4
 
 
 @dataclass
@@ -34,23 +37,8 @@ class RenderResult:
     render_context: str = "usdBrdf"
 
 
-def chunks(spp: int, chunk_spp: int = CHUNK_SPP) -> list[tuple[int, int]]:
-    """Sample ranges ``[start, stop)`` covering ``0..spp`` in order."""
-    return [(s, min(s + chunk_spp, spp)) for s in range(0, spp, chunk_spp)]
-
-
-def merge(chunk_sums: list[np.ndarray], spp: int) -> np.ndarray:
-    """The image from per-chunk pixel sums, added in chunk order."""
-    total = np.zeros_like(chunk_sums[0])
-    for part in chunk_sums:
-        total += part
-    return (total / spp).astype(np.float32)
-
-
 def scene_digest(path: str | os.PathLike) -> str:
     """sha256 of the flattened stage and of every table and texture file it uses."""
-    from ..usd import register
-
     register()                   # before any stage opens in this process
     from pxr import Sdf, Usd, UsdUtils
 
@@ -71,8 +59,6 @@ def render_scene(tracer: Tracer, settings: RenderSettings, progress=None) -> np.
 
 def _primary_rays(tracer: Tracer, settings: RenderSettings, samples: int, stream: int):
     """``samples`` jittered camera rays per pixel (pixel-major), their sample ids, and origins/directions."""
-    from . import rng
-
     w, h = settings.width, settings.height
     pixels = np.repeat(np.arange(w * h), samples)
     ids = pixels.astype(np.uint64) * np.uint64(samples) + np.tile(np.arange(samples), w * h).astype(np.uint64)
@@ -86,8 +72,6 @@ def aov_pass(tracer: Tracer, settings: RenderSettings, names: list[str], samples
     """First-hit AOVs averaged over ``samples`` jittered rays per pixel: ``albedo`` (the
     BSDF's directional albedo estimated from one sample each, working space),
     ``normal`` (world shading normal), ``depth`` (distance along the ray; 0 on a miss)."""
-    from . import rng
-
     w, h = settings.width, settings.height
     ids, o, d = _primary_rays(tracer, settings, samples, 0xA0F)
     t, prim, bu, bv = tracer._intersect(o, d)
@@ -122,8 +106,6 @@ def coverage(tracer: Tracer, settings: RenderSettings, materials: list[str], sam
     is bound to one of ``materials`` (Material prim paths): an (H, W) matte in [0, 1]."""
     unknown = sorted(set(materials) - {m.path for m in tracer.scene.materials})
     if unknown:
-        from .scene import SceneError
-
         raise SceneError(f"{tracer.scene.source}: no geometry bound to {', '.join(unknown)}")
     wanted = np.array([m.path in materials for m in tracer.scene.materials])
     _, o, d = _primary_rays(tracer, settings, samples, 0xC0F)
@@ -143,20 +125,14 @@ def render_file(scene_path: str | os.PathLike, settings: RenderSettings, camera:
     ``render_context`` is ``usdBrdf`` (measured shaders first) or ``universal`` (every
     Material by its UsdPreviewSurface, as a renderer without usd_brdf sees it).
     """
-    from .scene import load_scene
-
     start = time.perf_counter()
     scene = load_scene(scene_path, camera=camera, overrides=overrides, ocio=ocio, working_space=working_space,
                        render_context=render_context)
     if scene.camera is None:
-        from .scene import SceneError
-
         raise SceneError(f"{scene_path}: no UsdGeom.Camera to render from")
     tracer = Tracer(scene)
     total_paths = settings.width * settings.height * settings.spp
     if scheduler is not None or (workers is not None and workers > 1):
-        from .distributed import render_distributed
-
         image = render_distributed(scene_path, settings, camera, overrides, ocio, scheduler, workers,
                                    progress_factory, working_space, render_context)
     else:

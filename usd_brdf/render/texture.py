@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import SceneError
+
 WRAPS = ("repeat", "mirror", "clamp", "black")
 
 
@@ -69,7 +71,6 @@ def read_texture(path: str, source_color_space: str = "auto") -> np.ndarray:
     import OpenImageIO as oiio
 
     from ..imageio import read_rgb
-    from .scene import SceneError
 
     pixels, spec = read_rgb(path, "texture", SceneError)
     encoded = source_color_space == "sRGB" or (source_color_space == "auto" and spec.format == oiio.UINT8)

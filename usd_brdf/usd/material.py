@@ -2,7 +2,7 @@
 
 The UsdBrdfMeasured shader's inputs are normally connected to the Material's
 interface inputs (``inputs:usdBrdf:*``), so their values are found by following the
-connections (``UsdShade.Input.GetValueProducingAttributes``), falling back to the
+connections (:func:`.shading.input_value`), falling back to the
 schema's fallbacks. Stronger opinions on the interface (a shot overriding ``tint``)
 therefore reach the shader.
 """
@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import SHADER_ID, UsdError
+from .shading import input_value
 
 FALLBACKS = {"scale": 1.0, "tint": (1.0, 1.0, 1.0), "tangentRotation": 0.0}
 
@@ -63,10 +64,4 @@ def measured_inputs(material) -> MeasuredInputs | None:
 def _value(shader, name: str):
     """The value an input receives: through its connections, else its own, else None."""
     shader_input = shader.GetInput(name)
-    if not shader_input:
-        return None
-    for attr in shader_input.GetValueProducingAttributes():
-        value = attr.Get()
-        if value is not None:
-            return value
-    return shader_input.Get()
+    return input_value(shader_input, shader_input.Get()) if shader_input else None
