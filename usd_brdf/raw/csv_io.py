@@ -101,13 +101,16 @@ def read_raw_csv(path: str | os.PathLike, radians: bool = False, color_space: st
     prov = {"source": "csv", "file": path.name, "angles_in_file": "radians" if radians else "degrees"}
     if material:
         prov["material"] = material
-    return RawSamples(
-        *(wrap_angle(to_rad(data[a])) if a.startswith("phi") else to_rad(data[a]) for a in ANGLES),
-        values=np.column_stack([data[c] for c in channels]), channels=tuple(channels),
-        color_space=SPECTRAL if spectral else (color_space or LINEAR_REC709), sigma=sigma,
-        ids=np.asarray(data["id"], dtype=np.int64) if "id" in col else None,
-        flags=np.asarray(data["flags"], dtype=np.uint32) if "flags" in col else None, provenance=prov,
-    )
+    try:
+        return RawSamples(
+            *(wrap_angle(to_rad(data[a])) if a.startswith("phi") else to_rad(data[a]) for a in ANGLES),
+            values=np.column_stack([data[c] for c in channels]), channels=tuple(channels),
+            color_space=SPECTRAL if spectral else (color_space or LINEAR_REC709), sigma=sigma,
+            ids=np.asarray(data["id"], dtype=np.int64) if "id" in col else None,
+            flags=np.asarray(data["flags"], dtype=np.uint32) if "flags" in col else None, provenance=prov,
+        )
+    except RawError as e:
+        raise RawError(f"{path}: {e}") from None
 
 
 def _rows(path: Path, rows, header: list[str], radians: bool, max_rows: int) -> tuple[dict, list[int]]:

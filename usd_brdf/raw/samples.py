@@ -224,7 +224,7 @@ def _header(path: Path, zf: zipfile.ZipFile, key: str) -> tuple[tuple[int, ...],
             read = fmt.read_array_header_1_0 if major == 1 else fmt.read_array_header_2_0
             shape, _, dtype = read(f)
     except _ZIP_ERRORS as e:
-        raise RawError(f"{path}: array {key}: unreadable .npy header ({_reason(e)})") from None
+        raise RawError(f"{path}: array {key}: damaged or unreadable .npy header ({_reason(e)})") from None
     return shape, dtype
 
 
