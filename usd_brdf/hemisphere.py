@@ -1,7 +1,8 @@
-"""Integrals over the hemisphere of local-frame directions (normal +Z).
+"""Integrals over, and sampling of, the hemisphere of local-frame directions (normal +Z).
 
-Quadrature nodes and weights in solid angle, and the directional albedo of any
-BRDF given as a callable ``f(wi, wo) -> (N, C)`` in 1/sr without the cosine.
+Quadrature nodes and weights in solid angle, the directional albedo of any BRDF
+given as a callable ``f(wi, wo) -> (N, C)`` in 1/sr without the cosine, and
+cosine-weighted sampling (the one home of that warp).
 """
 
 from __future__ import annotations
@@ -9,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from .frames import TWO_PI, spherical_to_direction
+
+INV_PI = 1.0 / np.pi
 
 
 def hemisphere_quadrature(n_mu: int = 128, n_phi: int = 256) -> tuple[np.ndarray, np.ndarray]:
@@ -29,6 +32,23 @@ def hemisphere_quadrature(n_mu: int = 128, n_phi: int = 256) -> tuple[np.ndarray
     weights = np.repeat(w_mu * (TWO_PI / n_phi), n_phi)
     return dirs, weights
 
+
+def cosine_hemisphere(u1: np.ndarray, u2: np.ndarray, min_cos2: float = 0.0) -> np.ndarray:
+    """Unit directions ``(..., 3)`` in the local frame with density ``cos(theta) / pi`` per
+    steradian over the upper hemisphere, from uniform ``u1``, ``u2`` in [0, 1) (Malley's
+    method: a uniform point on the unit disk lifted onto the hemisphere).
+
+    ``cos(theta) = sqrt(max(1 - u1, min_cos2))``: a small positive ``min_cos2`` keeps the
+    directions off the horizon (they are then not exactly unit there).
+    """
+    r, phi = np.sqrt(u1), TWO_PI * u2
+    return np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(1.0 - u1, min_cos2))], axis=-1)
+
+
+def cosine_hemisphere_pdf(w: np.ndarray) -> np.ndarray:
+    """Density per steradian of :func:`cosine_hemisphere` at local ``w``: ``cos(theta) / pi``
+    above the horizon, else 0."""
+    return np.maximum(w[..., 2], 0.0) * INV_PI
 
 
 def directional_albedo(

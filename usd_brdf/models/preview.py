@@ -20,6 +20,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..frames import half_vector
+from ..hemisphere import cosine_hemisphere
 from .base import BrdfModel, as_rgb
 
 ROUGHNESS_MIN = 0.001       # the glslfx clamps roughness here
@@ -126,5 +127,4 @@ def fit_preview(f, n_channels: int = 3, pairs: int = FIT_PAIRS, seed: int = 0) -
 def _cosine(rng: np.random.Generator, n: int) -> np.ndarray:
     """Directions distributed as cos(theta) / pi over the upper hemisphere."""
     u1, u2 = rng.random(n), rng.random(n)
-    r, phi = np.sqrt(u1), 2.0 * np.pi * u2
-    return np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(1.0 - u1, 1e-12))], axis=1)
+    return cosine_hemisphere(u1, u2, min_cos2=1e-12)

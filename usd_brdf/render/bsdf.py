@@ -19,10 +19,11 @@ from typing import Callable, Protocol
 
 import numpy as np
 
+from ..hemisphere import cosine_hemisphere, cosine_hemisphere_pdf
 from ..models.microfacet import GGX, RoughConductor, ggx_ndf, smith_lambda
 from ..models.base import BrdfModel, SumModel
 from ..models.preview import ROUGHNESS_MIN, PreviewSurface
-from .sampling import cosine_hemisphere, cosine_hemisphere_pdf, ggx_visible_normal, reflect
+from .sampling import ggx_visible_normal, reflect
 
 MIN_COSINE_WEIGHT = 0.1     # every mixture keeps some cosine sampling: no region of the hemisphere is unsampled
 

@@ -1,25 +1,13 @@
 """Warps from the unit square to directions, with their densities; the MIS heuristic.
 
 All directions are unit vectors in the local frame (normal +Z) unless a function says
-world; densities are per steradian.
+world; densities are per steradian. Cosine-weighted hemisphere sampling is
+:func:`usd_brdf.hemisphere.cosine_hemisphere`.
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-INV_PI = 1.0 / np.pi
-
-
-def cosine_hemisphere(u1: np.ndarray, u2: np.ndarray) -> np.ndarray:
-    """Directions with density cos(theta)/pi on the upper hemisphere (Malley's method)."""
-    r, phi = np.sqrt(u1), 2.0 * np.pi * u2
-    return np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(1.0 - u1, 0.0))], axis=-1)
-
-
-def cosine_hemisphere_pdf(w: np.ndarray) -> np.ndarray:
-    """Density of :func:`cosine_hemisphere` at local ``w``: cos(theta)/pi above the horizon, else 0."""
-    return np.maximum(w[..., 2], 0.0) * INV_PI
 
 
 def uniform_cone(u1: np.ndarray, u2: np.ndarray, cos_max: float) -> np.ndarray:
