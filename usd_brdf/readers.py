@@ -94,12 +94,19 @@ def read_regular_text(path: str | os.PathLike, what: str, error: type[Exception]
 _STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.S)
 
 
-def json_depth(text: str) -> int:
-    """Deepest ``[``/``{`` nesting of a JSON text, outside strings (linear, no recursion)."""
+def json_depth(text: str, chunk: int = 1 << 20) -> int:
+    """Deepest ``[``/``{`` nesting of a JSON text, outside strings (linear, no recursion;
+    ``chunk`` bytes at a time, so a large file costs a few MB)."""
     bare = _STRING.sub("", text).encode("ascii", "ignore")
     b = np.frombuffer(bare, dtype=np.uint8)
-    step = np.isin(b, (ord("["), ord("{"))).astype(np.int64) - np.isin(b, (ord("]"), ord("}")))
-    return int(np.cumsum(step).max()) if len(step) else 0
+    deepest = level = 0
+    for start in range(0, len(b), chunk):
+        part = b[start:start + chunk]
+        step = ((part == ord("[")) | (part == ord("{"))).astype(np.int32)
+        step -= ((part == ord("]")) | (part == ord("}")))
+        depth = np.cumsum(step, dtype=np.int64) + level
+        deepest, level = max(deepest, int(depth.max())), int(depth[-1])
+    return deepest
 
 
 class _Refused(Exception):
