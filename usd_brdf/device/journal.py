@@ -1,8 +1,8 @@
 """The acquisition journal: an append-only record of every sample, durable before the next command.
 
-One line per record, ``<json>*<CRC-32 hex>\\n``, fsynced before the driver sends the
-next command. The first record is the header (plan digest, device, start time);
-then ``sample`` and ``missing`` records, one per plan point. On resume, a torn last
+One line per record, ``<json>*<CRC-32 hex>\\n`` (:mod:`.framing`), fsynced before the
+driver sends the next command. The first record is the header (plan digest, device,
+start time); then ``sample`` and ``missing`` records, one per plan point. On resume, a torn last
 line (a crash mid-write) is cut off; a bad line anywhere else means the file was
 damaged, and the journal is refused. After a failed write or fsync the journal
 refuses every further record: nothing is accepted that might not be on disk.
@@ -13,11 +13,11 @@ from __future__ import annotations
 import json
 import os
 import time
-import zlib
 from pathlib import Path
 from typing import Any
 
 from ..errors import UsdBrdfError
+from .framing import FrameError, frame_body, frame_text
 
 
 class JournalError(UsdBrdfError):
@@ -29,21 +29,16 @@ class JournalWriteError(UsdBrdfError):
 
 
 def _line(record: dict[str, Any]) -> bytes:
-    body = json.dumps(record, separators=(",", ":"), sort_keys=True)
-    return f"{body}*{zlib.crc32(body.encode()) & 0xFFFFFFFF:08X}\n".encode()
+    return frame_text(json.dumps(record, separators=(",", ":"), sort_keys=True)).encode()
 
 
 def _parse(raw: bytes) -> dict[str, Any] | None:
     """The record in one line, or None when its framing or CRC is bad."""
     if not raw.endswith(b"\n"):
         return None
-    text = raw[:-1].decode("utf-8", "replace")
-    body, star, crc = text.rpartition("*")
-    if not star or crc != f"{zlib.crc32(body.encode()) & 0xFFFFFFFF:08X}":
-        return None
     try:
-        return json.loads(body)
-    except json.JSONDecodeError:
+        return json.loads(frame_body(raw[:-1].decode("utf-8", "replace")))
+    except (FrameError, json.JSONDecodeError):
         return None
 
 

@@ -5,16 +5,17 @@ Spec: docs/device-protocol.md. In short, every line in either direction is
     <body>*<CRC>\\n
 
 where ``<CRC>`` is the CRC-32 (zlib/IEEE 802.3) of the ASCII ``<body>`` as 8
-upper-case hex digits. A command body is ``<seq> <VERB> [ARG ...]``; a reply body
-is ``<seq> OK [FIELD ...]`` or ``<seq> ERR <code> <NAME> [message]``, echoing the
-command's sequence number. Angles on the wire are degrees.
+upper-case hex digits (the framing is :mod:`.framing`'s). A command body is ``<seq>
+<VERB> [ARG ...]``; a reply body is ``<seq> OK [FIELD ...]`` or ``<seq> ERR <code>
+<NAME> [message]``, echoing the command's sequence number. Angles on the wire are degrees.
 """
 
 from __future__ import annotations
 
 import enum
-import zlib
 from dataclasses import dataclass
+
+from .framing import FrameError, frame_body, frame_text
 
 MAX_LINE = 4096  # bytes (a 40-band spectral MEAS reply fits); anything longer is garbage on the line
 #: Device settings and their allowed integer ranges (``SET <name> <value>``).
@@ -36,17 +37,9 @@ class ErrorCode(enum.IntEnum):
     HARDWARE = 50        # an unrecoverable device fault
 
 
-class FrameError(ValueError):
-    """A line that is not a well-formed frame (bad CRC, bad syntax, too long)."""
-
-
-def crc32_hex(body: str) -> str:
-    return f"{zlib.crc32(body.encode('ascii')) & 0xFFFFFFFF:08X}"
-
-
 def frame(body: str) -> bytes:
-    """``body`` framed as ``body*CRC\\n`` bytes."""
-    return f"{body}*{crc32_hex(body)}\n".encode("ascii")
+    """``body`` (ASCII) framed as ``body*CRC\\n`` bytes."""
+    return frame_text(body).encode("ascii")
 
 
 def unframe(line: bytes) -> str:
@@ -57,12 +50,7 @@ def unframe(line: bytes) -> str:
         text = line.decode("ascii").rstrip("\r\n")
     except UnicodeDecodeError:
         raise FrameError("non-ASCII bytes in line") from None
-    body, star, crc = text.rpartition("*")
-    if not star:
-        raise FrameError(f"no CRC in {text[:40]!r}")
-    if crc != crc32_hex(body):
-        raise FrameError(f"CRC mismatch in {text[:40]!r}: expected {crc32_hex(body)}, found {crc!r}")
-    return body
+    return frame_body(text)
 
 
 @dataclass(frozen=True)
