@@ -62,11 +62,6 @@ def direction_to_spherical(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return theta, phi
 
 
-def cos_theta(w: np.ndarray) -> np.ndarray:
-    """Cosine of the polar angle of local-frame directions: the z component."""
-    return np.asarray(w, dtype=np.float64)[..., 2]
-
-
 # --- the local shading frame -------------------------------------------------------
 
 

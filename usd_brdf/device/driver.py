@@ -150,9 +150,6 @@ class Measurement:
     saturated: bool
 
 
-MOVES = {"SRC", "DET"}
-
-
 class Reflectometer:
     """A gonioreflectometer on a pyserial URL; see the module docstring."""
 

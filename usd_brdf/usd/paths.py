@@ -30,11 +30,6 @@ def authored_problem(authored: str) -> str | None:
     return None
 
 
-def is_inside(path: str | os.PathLike, root: str | os.PathLike) -> bool:
-    """True when ``path``'s real location (symlinks followed) is ``root`` or under it."""
-    return Path(path).resolve().is_relative_to(Path(root).resolve())
-
-
 def escapes(layer_path: str | os.PathLike, root: str | os.PathLike | None = None) -> list[str]:
     """One message per asset path, in the layer at ``layer_path`` or any layer it composes,
     that is a URL, absolute, unresolvable, or resolves outside ``root`` (default: the
