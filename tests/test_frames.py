@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import example, given
+from hypothesis import assume, example, given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -58,8 +58,7 @@ def test_local_frame_keeps_tangent_direction():
 
 @given(upper_direction(), upper_direction())
 def test_half_diff_round_trip(wi, wo):
-    if np.linalg.norm(wi + wo) < 1e-3:  # opposite grazing pair: h undefined
-        return
+    assume(np.linalg.norm(wi + wo) >= 1e-3)  # not an opposite grazing pair: h is defined
     th, ph, td, pd = frames.to_half_diff(wi, wo)
     wi2, wo2 = frames.from_half_diff(th, ph, td, pd)
     assert np.allclose(wi2, wi, atol=1e-7) and np.allclose(wo2, wo, atol=1e-7)
@@ -68,8 +67,7 @@ def test_half_diff_round_trip(wi, wo):
 @given(upper_direction(), upper_direction())
 @example(wi=frames.spherical_to_direction(1e-05, 0.0), wo=frames.spherical_to_direction(1e-05, 1.0))
 def test_half_diff_ranges_and_swap(wi, wo):
-    if np.linalg.norm(wi + wo) < 1e-3:
-        return
+    assume(np.linalg.norm(wi + wo) >= 1e-3)
     th, ph, td, pd = frames.to_half_diff(wi, wo)
     assert 0.0 <= th <= np.pi / 2 + TOL and 0.0 <= td <= np.pi / 2 + TOL
     assert 0.0 <= ph < 2 * np.pi and 0.0 <= pd < 2 * np.pi
