@@ -134,3 +134,19 @@ def test_two_close_azimuths_are_two_planes_and_a_sample_beyond_a_hole_is_not_jud
     raw = RawSamples(np.full(keep.sum(), 0.6), np.zeros(keep.sum()), th[keep], ph[keep],
                      np.tile(v[keep, None], (1, 3)))
     assert detect_outliers(raw).sum() == 0
+
+
+@pytest.mark.parametrize("rate", [0.002, 0.02])
+def test_the_sparse_coating_scan_is_judged_across_planes(rate):
+    """theta_o every 10 deg: the hemisphere fit of usd_brdf.edit.sparse. Over 4 scans (a 0.2%
+    scan holds only ~4 outliers): mean precision and recall >= 0.95, no specular-core sample
+    flagged. (Single scans reach recall 0.75 at 0.2%; docs/resampling.md quotes the spread.)"""
+    plan = load_plan(REPO / "assets" / "plans" / "irregular_coating.toml")
+    p, r = [], []
+    for seed in (1, 2, 3, 4):
+        raw, truth = simulate_raw("coating", plan.points, seed=seed * 100 + int(rate * 1e4),
+                                  defects=Defects(noise=0.01, outlier_rate=rate, jitter_deg=0.1))
+        precision, recall, peak_flagged, _ = scores(raw, truth, detect_outliers(raw))
+        p.append(precision), r.append(recall)
+        assert peak_flagged == 0
+    assert np.mean(p) >= PRECISION_MIN and np.mean(r) >= RECALL_MIN, (p, r)

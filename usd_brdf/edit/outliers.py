@@ -22,6 +22,9 @@ smooth, roughly quadratic bump:
    azimuth, at the same theta_o) do not show the same value: a genuine feature
    that crosses planes is not an outlier.
 
+Incident directions whose runs are coarser than 5 deg in theta_o are judged on the
+outgoing hemisphere instead, across planes (:mod:`usd_brdf.edit.sparse`).
+
 Runs are the planes of :mod:`usd_brdf.raw.structure` (2 deg tolerance), split again
 at ``PLANE_SPLIT_DEG`` (0.5 deg, five times a real instrument's 0.1 deg positioning
 jitter) so that two close azimuths of an irregular scan are not read as one
@@ -41,6 +44,8 @@ import numpy as np
 
 from ..raw import Flag, RawSamples
 from ..raw.structure import Incident, Run, _cluster_azimuth, incident_directions
+from .run_fit import median_step, one_sided, residuals
+from .sparse import is_sparse, sparse_outliers
 
 TINY = 1e-12  # 1/sr: the floor under log values (drop-outs to 0 stay finite in log space)
 PLANE_SPLIT_DEG = 0.5   # azimuths further apart than this are different planes
@@ -62,104 +67,14 @@ class OutlierParams:
         return asdict(self)
 
 
-def _neighbours(usable: np.ndarray, depth: int = 3) -> tuple[np.ndarray, np.ndarray]:
-    """Indices ``(n, depth)`` of the nearest usable samples before and after each sample (-1: none)."""
-    n = len(usable)
-    pos = np.where(usable, np.arange(n), -1)
-    before = np.concatenate([[-1], np.maximum.accumulate(pos)[:-1]])
-    rpos = np.where(usable[::-1], np.arange(n), -1)
-    after_r = np.concatenate([[-1], np.maximum.accumulate(rpos)[:-1]])
-    after = np.where(after_r[::-1] >= 0, n - 1 - after_r[::-1], -1)
-    prev, nxt = [before], [after]
-    for _ in range(depth - 1):
-        prev.append(np.where(prev[-1] >= 0, before[np.maximum(prev[-1], 0)], -1))
-        nxt.append(np.where(nxt[-1] >= 0, after[np.maximum(nxt[-1], 0)], -1))
-    return np.stack(prev, axis=1), np.stack(nxt, axis=1)
-
-
-@np.errstate(divide="ignore", invalid="ignore")  # coincident nodes: that candidate is invalid anyway
-def _lagrange_at_zero(t: list[np.ndarray], y: list[np.ndarray]) -> np.ndarray:
-    """Polynomial through points ``(t_k, y_k)`` (arrays over samples) evaluated at t = 0."""
-    out = 0.0
-    for k in range(len(t)):
-        w = 1.0
-        for m in range(len(t)):
-            if m != k:
-                w = w * (-t[m]) / (t[k] - t[m])
-        out = out + w[:, None] * y[k]
-    return out
-
-
-def _quadratic_ls_at_zero(t: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Least-squares quadratic through ``(n, 4)`` points per sample, at t = 0: ``(n, C)``."""
-    a = np.stack([t * t, t, np.ones_like(t)], axis=-1)                  # (n, 4, 3)
-    ata = np.einsum("nki,nkj->nij", a, a) + 1e-15 * np.eye(3)
-    aty = np.einsum("nki,nkc->nic", a, y)
-    return np.linalg.solve(ata, aty)[:, 2, :]
-
-
-def _residuals(theta: np.ndarray, y: np.ndarray, usable: np.ndarray, max_gap: float = np.inf) -> np.ndarray:
-    """The smallest leave-one-out log residual per sample over several neighbour subsets.
-
-    Candidates: a least-squares quadratic through two usable neighbours on each side,
-    a line through the nearest on each side, and line and quadratic extrapolations
-    from two or three neighbours on one side. A genuine sample next to an outlier
-    keeps at least one clean candidate; a true outlier disagrees with all of them.
-    Neighbours further than ``max_gap`` (radians) are not used. NaN where no
-    candidate exists.
-    """
-    prev, nxt = _neighbours(usable)
-    far = lambda j: np.where(j >= 0, np.abs(theta[np.maximum(j, 0)] - theta[:, None]) > max_gap, False)  # noqa: E731
-    prev, nxt = (np.where(np.maximum.accumulate(far(j), axis=1), -1, j) for j in (prev, nxt))
-    def t(j):  # offsets in theta from each sample to its neighbour(s) j
-        return theta[np.maximum(j, 0)] - (theta[:, None] if j.ndim == 2 else theta)
-
-    def v(j):
-        return y[np.maximum(j, 0)]
-
-    cands, valid = [], []
-    both2 = (prev[:, 1] >= 0) & (nxt[:, 1] >= 0)
-    nb = np.stack([prev[:, 1], prev[:, 0], nxt[:, 0], nxt[:, 1]], axis=1)
-    quad = np.full(y.shape, np.nan)
-    quad[both2] = _quadratic_ls_at_zero(t(nb)[both2], v(nb)[both2])
-    cands.append(quad)
-    valid.append(both2)
-    cands.append(_lagrange_at_zero([t(prev[:, 0]), t(nxt[:, 0])], [v(prev[:, 0]), v(nxt[:, 0])]))
-    valid.append((prev[:, 0] >= 0) & (nxt[:, 0] >= 0))
-    for side in (prev, nxt):
-        cands.append(_lagrange_at_zero([t(side[:, 0]), t(side[:, 1])], [v(side[:, 0]), v(side[:, 1])]))
-        valid.append(side[:, 1] >= 0)
-        cands.append(_lagrange_at_zero([t(side[:, k]) for k in range(3)], [v(side[:, k]) for k in range(3)]))
-        valid.append(side[:, 2] >= 0)
-    with np.errstate(all="ignore"):
-        resid = y[None] - np.stack(cands)                              # (candidates, n, C)
-        score = np.where(np.stack(valid), np.max(np.abs(resid), axis=2), np.inf)
-    best = np.argmin(score, axis=0)
-    out = resid[best, np.arange(len(theta))]
-    out[~np.isfinite(score.min(axis=0))] = np.nan
-    return out
-
-
-def _one_sided(usable: np.ndarray) -> np.ndarray:
-    """Samples with usable neighbours on one side only (run ends): predictions extrapolate."""
-    before = np.cumsum(usable) - usable
-    after = np.cumsum(usable[::-1])[::-1] - usable
-    return (before == 0) | (after == 0)
-
-
-def _median_step(theta: np.ndarray) -> float:
-    """The run's typical theta_o spacing (radians; 0 for a single sample)."""
-    return float(np.median(np.diff(theta))) if len(theta) > 1 else 0.0
-
-
 def _run_residuals(samples: RawSamples, run: Run, exclude: np.ndarray) -> np.ndarray:
     """Per-sample, per-channel log residuals along ``run`` (NaN where no prediction was possible)."""
     idx = run.index
     y = np.log(np.maximum(samples.values[idx], TINY))
     usable = ~exclude[idx] & np.all(np.isfinite(samples.values[idx]), axis=1)
     theta = samples.theta_o[idx]
-    max_gap = max(MAX_GAP_STEPS * _median_step(theta), np.radians(MIN_GAP_DEG))
-    return _residuals(theta, y, usable, max_gap)
+    max_gap = max(MAX_GAP_STEPS * median_step(theta), np.radians(MIN_GAP_DEG))
+    return residuals(theta, y, usable, max_gap)
 
 
 def _noise(samples: RawSamples, idx: np.ndarray, resid: np.ndarray) -> np.ndarray:
@@ -205,11 +120,11 @@ def _ratio(samples: RawSamples, run: Run, usable_not: np.ndarray, params: Outlie
     resid = _run_residuals(samples, run, usable_not)
     # A local polynomial's error grows with the sample spacing: on coarser runs the floor
     # grows in proportion, so a coarsely sampled highlight is never taken for a spike.
-    step = np.degrees(_median_step(samples.theta_o[run.index]))
+    step = np.degrees(median_step(samples.theta_o[run.index]))
     floor = params.min_log_ratio * max(1.0, step / params.validated_step_deg)
     limit = np.maximum(params.k * _noise(samples, run.index, resid), floor)
     usable = ~usable_not[run.index] & np.all(np.isfinite(samples.values[run.index]), axis=1)
-    limit = np.where(_one_sided(usable), 2.0 * limit, limit)
+    limit = np.where(one_sided(usable), 2.0 * limit, limit)
     with np.errstate(invalid="ignore"):
         return np.max(np.abs(resid), axis=1) / limit
 
@@ -265,16 +180,19 @@ def detect_outliers(samples: RawSamples, params: OutlierParams = OutlierParams()
     base = np.zeros(n, bool) if exclude is None else np.asarray(exclude, bool).copy()
     base |= (samples.flags & (int(Flag.NON_FINITE) | int(Flag.SATURATED))) != 0
     groups = [_split_planes(samples, g) for g in incident_directions(samples)]
-    candidates = np.zeros(n, bool)
+    candidates, sparse = np.zeros(n, bool), np.zeros(n, bool)
     for group in groups:
+        if is_sparse(samples, group):
+            sparse[sparse_outliers(samples, group, base, params.k)] = True
+            continue
         for run in group.runs:
             if len(run.index) >= 3:
                 candidates[_run_outliers(samples, run, base, params)] = True
     flagged = candidates.copy()
-    untrusted = candidates | base  # may not confirm anything
+    untrusted = candidates | sparse | base  # may not confirm anything
     for group in groups:
         for pos, run in enumerate(group.runs):
             for i in run.index[candidates[run.index]]:
                 if _confirmed_by_neighbours(samples, group, pos, i, params, untrusted):
                     flagged[i] = False
-    return flagged
+    return flagged | sparse

@@ -1,0 +1,133 @@
+"""Outliers of sparse scans, judged on the outgoing hemisphere instead of along runs.
+
+When the theta_o stations of an incident direction are far apart (median run step
+above ``SPARSE_STEP_DEG``), a prediction along the run extrapolates over 10 deg and
+needs a floor above a x3 spike. Such scans usually have many azimuths, so the
+nearest samples *across* planes are closer than those along a run. Here, per incident
+direction, each sample's log f is predicted from its ``NEIGHBOURS`` nearest outgoing
+directions (the sample itself left out) by a weighted least-squares quadratic in the
+projected disk coordinates ``(x, y)`` of ``wo`` (local frame, normal +Z), tricube
+weights in distance. Worst-first is replaced by rounds: the samples beyond the
+threshold are set aside and the rest re-predicted without them, until nothing changes.
+
+A sample is an outlier when
+
+* its |log residual| (worst channel) exceeds ``max(k * noise, SPARSE_LOG_RATIO)``,
+  doubled on the scan's outer theta_o station, where the fit extrapolates outward;
+* its own run does not predict it within the same threshold (doubled at run ends):
+  a genuine feature that the hemisphere fit misses is smooth along theta_o;
+* it is not a *spike* (above its prediction) whose half vector lies within
+  ``MIRROR_DEG`` of the normal: a coarsely sampled specular peak (whose lobe
+  stretches in wo at grazing) and a spike on it look the same, and only the first is
+  common. Drop-outs there are still found.
+
+Values are f in 1/sr; angles radians unless named ``_DEG``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..frames import half_vector, spherical_to_direction
+from ..raw import RawSamples
+from ..raw.structure import Incident
+from .run_fit import median_step, one_sided, residuals
+
+TINY = 1e-12
+SPARSE_STEP_DEG = 5.0    # runs coarser than this are judged on the hemisphere
+SPARSE_LOG_RATIO = 0.7   # floor: a factor of e^0.7 = 2.0 from the prediction
+NEIGHBOURS = 12          # nearest outgoing directions in each local fit (6 unknowns)
+MIRROR_DEG = 3.0         # spikes whose half vector is this close to the normal are not flagged
+OUTER_STATION_DEG = 1.0  # samples within this of the highest theta_o are on the outer station
+MAX_ROUNDS = 6
+
+
+def is_sparse(samples: RawSamples, group: Incident) -> bool:
+    """True when the group's runs are coarser than ``SPARSE_STEP_DEG`` in theta_o (median over runs)."""
+    steps = [median_step(samples.theta_o[r.index]) for r in group.runs if len(r.index) > 2]
+    return bool(steps) and np.degrees(np.median(steps)) > SPARSE_STEP_DEG
+
+
+def _local_quadratic(xy: np.ndarray, y: np.ndarray, trusted: np.ndarray) -> np.ndarray:
+    """Leave-one-out prediction ``(n, C)`` of ``y`` at each ``xy`` from its trusted neighbours."""
+    pool = np.flatnonzero(trusted)
+    k = min(NEIGHBOURS + 1, len(pool))
+    dist, j = cKDTree(xy[pool]).query(xy, k=k)
+    j = pool[j]
+    self_last = np.argsort(j == np.arange(len(xy))[:, None], axis=1, kind="stable")[:, :k - 1]
+    j, dist = np.take_along_axis(j, self_last, 1), np.take_along_axis(dist, self_last, 1)
+    d = xy[j] - xy[:, None, :]
+    a = np.stack([np.ones_like(d[..., 0]), d[..., 0], d[..., 1], d[..., 0] ** 2, d[..., 0] * d[..., 1],
+                  d[..., 1] ** 2], axis=-1)
+    w = (1.0 - (dist / (1.01 * dist.max(axis=1, keepdims=True) + 1e-12)) ** 3) ** 3
+    ata = np.einsum("nk,nki,nkj->nij", w, a, a) + 1e-9 * np.eye(6)
+    aty = np.einsum("nk,nki,nkc->nic", w, a, y[j])
+    return np.linalg.solve(ata, aty)[:, 0, :]
+
+
+def _limits(samples: RawSamples, idx: np.ndarray, k: float) -> np.ndarray:
+    """Per-sample log threshold: ``max(k * relative sigma, floor)``, doubled on the outer station."""
+    noise = 0.0
+    if samples.sigma is not None:
+        noise = np.max(samples.sigma[idx] / np.maximum(np.abs(samples.values[idx]), TINY), axis=1)
+    limit = np.maximum(k * noise, SPARSE_LOG_RATIO)
+    outer = samples.theta_o[idx] >= samples.theta_o[idx].max() - np.radians(OUTER_STATION_DEG)
+    return np.where(outer, 2.0 * limit, limit)
+
+
+def _hemisphere_suspects(samples: RawSamples, idx: np.ndarray, usable: np.ndarray, k: float):
+    """Rounds of the local fit: ``(suspect mask, signed worst residual)`` over ``idx``."""
+    wo = spherical_to_direction(samples.theta_o[idx], samples.phi_o[idx])
+    xy, y = wo[:, :2], np.log(np.maximum(samples.values[idx], TINY))
+    limit = _limits(samples, idx, k)
+    trusted = usable.copy()
+    for _ in range(MAX_ROUNDS):
+        resid = y - _local_quadratic(xy, y, trusted)
+        worst = resid[np.arange(len(idx)), np.argmax(np.abs(resid), axis=1)]
+        again = usable & (np.abs(worst) <= limit)
+        if np.array_equal(again, trusted):
+            break
+        trusted = again
+    return usable & ~trusted, worst
+
+
+def _run_agrees(samples: RawSamples, group: Incident, trusted: np.ndarray, k_limit: float) -> np.ndarray:
+    """Per sample (global mask): its run predicts it within ``k_limit`` (doubled at run ends)."""
+    agree = np.zeros(len(samples), bool)
+    y = np.log(np.maximum(samples.values, TINY))
+    for run in group.runs:
+        ri = run.index
+        if len(ri) < 3:
+            continue
+        theta = samples.theta_o[ri]
+        max_gap = max(4.0 * median_step(theta), np.radians(10.0))
+        r = np.max(np.abs(residuals(theta, y[ri], trusted[ri], max_gap)), axis=1)
+        limit = np.where(one_sided(trusted[ri]), 2.0 * k_limit, k_limit)
+        agree[ri] = np.isfinite(r) & (r <= limit)
+    return agree
+
+
+def _near_mirror(samples: RawSamples, idx: np.ndarray) -> np.ndarray:
+    """The half vector within ``MIRROR_DEG`` of the normal (the specular core, stretched at grazing)."""
+    wi = spherical_to_direction(samples.theta_i[idx], samples.phi_i[idx])
+    wo = spherical_to_direction(samples.theta_o[idx], samples.phi_o[idx])
+    h = half_vector(wi, wo)
+    return np.degrees(np.arccos(np.clip(h[:, 2], -1.0, 1.0))) < MIRROR_DEG
+
+
+def sparse_outliers(samples: RawSamples, group: Incident, base: np.ndarray, k: float) -> np.ndarray:
+    """Indices of the outliers of one sparse incident direction (see the module docstring).
+
+    ``base`` marks samples never to trust (saturated, non-finite, excluded).
+    """
+    idx = group.index
+    usable = ~base[idx] & np.all(np.isfinite(samples.values[idx]), axis=1)
+    if usable.sum() < 2 * NEIGHBOURS:
+        return np.zeros(0, int)
+    suspect, worst = _hemisphere_suspects(samples, idx, usable, k)
+    trusted = np.zeros(len(samples), bool)
+    trusted[idx[usable & ~suspect]] = True
+    keep = suspect & ~_run_agrees(samples, group, trusted, SPARSE_LOG_RATIO)[idx]
+    keep &= ~((worst > 0) & _near_mirror(samples, idx))
+    return idx[keep]
