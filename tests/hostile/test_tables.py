@@ -331,3 +331,26 @@ def test_cli_table_info_refuses_hostile_tables(good, tmp_path):
     check_refused(tmp_path, ["table", "info", tmp_path / "nan.mbsdf"], "nan.mbsdf", "non-finite")
     fifo = special_file(tmp_path, "a FIFO", ".exr")
     check_refused(tmp_path, ["table", "info", fifo], "special.exr", "a FIFO")
+
+
+def test_a_small_file_of_2_24_values_reads_under_300_mb(tmp_path):
+    """All zeros, 2^24 values compress to ~75 KB; blocks of rows go straight into the table."""
+    import subprocess
+    import sys
+
+    from usd_brdf.table.brdf_table import regular_axes
+    from tests.hostile.util import MEMORY_MB
+
+    shape = (16, 64, 64, 64)
+    table = BrdfTable("incidentOutgoing", regular_axes("incidentOutgoing", shape), np.zeros(shape + (3,), np.float32),
+                      confidence=np.zeros(shape, np.float32))
+    path = tmp_path / "zeros.exr"
+    write_table(table, path)
+    del table
+    assert path.stat().st_size < 1_000_000
+    child = ("import sys; from usd_brdf.table.formats import read_table; t = read_table(sys.argv[1]); "
+             "print(t.shape, [l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')][0])")
+    out = subprocess.run([sys.executable, "-c", child, str(path)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    shape_text, peak_kb = out.stdout.rsplit(" ", 1)
+    assert shape_text == "(16, 64, 64, 64)" and int(peak_kb) / 1024 < MEMORY_MB

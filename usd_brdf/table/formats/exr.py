@@ -37,7 +37,8 @@ FORMAT_VERSION = 1
 CONFIDENCE = "confidence"
 #: The largest table a reader accepts, in values (channels included): 2^26 (256 MiB of float32), which
 #: admits the documented 18 x 36 x 90 x 180 RGB + confidence grid. Checked from the header before anything
-#: else; reading takes about twice the pixel bytes. ``max_values`` raises it.
+#: else; pixels are read in blocks straight into the table (at the limit a read peaks near 500 MB,
+#: the interpreter and OpenImageIO included). ``max_values`` raises it.
 MAX_READ_VALUES = 1 << 26
 #: The most channels a table file may have.
 MAX_CHANNELS = 1024
@@ -119,13 +120,10 @@ def read_table_exr(path: str | os.PathLike, max_values: int = MAX_READ_VALUES) -
         spec = inp.spec()
         _check_size(path, spec, max_values)
         header = _read_header(path, spec)
-        pixels = inp.read_image(0, 0, 0, spec.nchannels, "float")
-        if pixels is None or inp.has_error:
-            raise TableFormatError(f"{path}: pixel data unreadable (truncated or corrupt): "
-                                   f"{_first_line(inp.geterror())}")
+        values, conf = _read_grid(path, inp, spec, header)
     finally:
         inp.close()
-    return _build_table(path, header, np.asarray(pixels, dtype=np.float32), spec)
+    return _build_table(path, header, values, conf)
 
 
 def _first_line(text: str | None) -> str:
@@ -257,26 +255,60 @@ def _parse_axis(path: Path, entry: Any, dom) -> Axis:
     return axis
 
 
-def _build_table(path: Path, header: dict[str, Any], pixels: np.ndarray, spec) -> BrdfTable:
-    order = [list(spec.channelnames).index(c) for c in header["channels"]]
-    if order != list(range(len(order))):
-        pixels = pixels[..., order]
-    grid = from_atlas(pixels, tuple(len(a) for a in header["axes"]))
+#: Bytes of atlas rows read at a time, straight into the table's arrays (no full-image buffer).
+READ_BLOCK_BYTES = 1 << 23
+
+
+def _read_grid(path: Path, inp, spec, header: dict[str, Any]) -> tuple[np.ndarray, np.ndarray | None]:
+    """The value grid ``(*shape, C)`` and the confidence grid (or ``None``), filled block by block
+    of atlas rows: peak memory is the table plus one block."""
+    shape = tuple(len(a) for a in header["axes"])
     names = header["channels"]
-    _check_pixels(path, grid, names, header["axes"])
-    conf = None
-    if CONFIDENCE in names:
-        conf = np.ascontiguousarray(grid[..., -1])
-        grid = grid[..., :-1]
-        names = names[:-1]
-    grid = np.ascontiguousarray(grid)
-    del pixels
-    for a in (grid, conf):
+    order = [list(spec.channelnames).index(c) for c in names]
+    has_conf = names[-1] == CONFIDENCE
+    values = np.empty(shape + (len(names) - has_conf,), np.float32)
+    conf = np.empty(shape, np.float32) if has_conf else None
+    rows = shape[-2]
+    step = max(1, READ_BLOCK_BYTES // (spec.width * spec.nchannels * 4))
+    whole = None if not spec.tile_width else _read_rows(path, inp, spec, 0, spec.height)
+    for i0 in range(shape[0]):
+        for a in range(0, rows, step):
+            b = min(a + step, rows)
+            y0 = i0 * rows
+            block = whole[y0 + a:y0 + b] if whole is not None else _read_rows(path, inp, spec, y0 + a, y0 + b)
+            if len(shape) == 4:
+                block = block.reshape(b - a, shape[1], shape[3], -1).transpose(1, 0, 2, 3)
+                at = (i0, slice(None), slice(a, b))
+            else:
+                at = (i0, slice(a, b))
+            values[at] = block[..., order[:values.shape[-1]]]
+            if conf is not None:
+                conf[at] = block[..., order[-1]]
+    return values, conf
+
+
+def _read_rows(path: Path, inp, spec, y0: int, y1: int) -> np.ndarray:
+    if spec.tile_width:
+        pixels = inp.read_image(0, 0, 0, spec.nchannels, "float")
+    else:
+        pixels = inp.read_scanlines(0, 0, y0, y1, 0, 0, spec.nchannels, "float")
+    if pixels is None or inp.has_error:
+        raise TableFormatError(f"{path}: pixel data unreadable (truncated or corrupt): "
+                               f"{_first_line(inp.geterror())}")
+    return np.asarray(pixels, dtype=np.float32).reshape(-1, spec.width, spec.nchannels)
+
+
+def _build_table(path: Path, header: dict[str, Any], values: np.ndarray, conf: np.ndarray | None) -> BrdfTable:
+    names = [c for c in header["channels"] if c != CONFIDENCE]
+    _check_pixels(path, values, names, header["axes"])
+    if conf is not None:
+        _check_pixels(path, conf[..., None], [CONFIDENCE], header["axes"])
+    for a in (values, conf):
         if a is not None:
             a.flags.writeable = False  # the table shares them: no second copy
     try:
         return BrdfTable(
-            header["parameterization"], header["axes"], grid, tuple(names), header["color_space"],
+            header["parameterization"], header["axes"], values, tuple(names), header["color_space"],
             confidence=conf, provenance=header["provenance"], units=header["units"],
         )
     except TableFormatError:
