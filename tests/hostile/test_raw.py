@@ -294,3 +294,33 @@ def test_cli_refuses_hostile_raw_files(tmp_path):
     flags = csv_file(tmp_path, HEAD + ",flags\n10,0,10,0,1,1,1,-3\n", "flags.csv")
     check_refused(tmp_path, ["raw", "import", flags, "--out", out], "flags.csv:2", "flags")
     assert not out.exists()
+
+
+def real_16m_npz(path, n: int = 16 * 1024 * 1024) -> None:
+    """A genuine compressed npz of ``n`` zero samples (about 1.1 MB on disk), written in chunks."""
+    fmt = np.lib.format
+    chunk = bytes(1 << 23)
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=9) as zf:
+        for key, shape, dtype in [("theta_i", (n,), "<f8"), ("phi_i", (n,), "<f8"), ("theta_o", (n,), "<f8"),
+                                  ("phi_o", (n,), "<f8"), ("values", (n, 3), "<f8"), ("ids", (n,), "<i8"),
+                                  ("flags", (n,), "<u4")]:
+            with zf.open(f"{key}.npy", "w", force_zip64=True) as f:
+                fmt.write_array_header_1_0(f, {"descr": dtype, "fortran_order": False, "shape": shape})
+                left = int(np.prod(shape)) * np.dtype(dtype).itemsize
+                while left:
+                    f.write(chunk[:min(left, len(chunk))])
+                    left -= min(left, len(chunk))
+        zf.writestr("metadata.npy", _npy(np.array(json.dumps(META))))
+
+
+def _npy(a: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, a)
+    return buf.getvalue()
+
+
+def test_a_genuine_compressed_npz_of_16m_samples_is_refused_from_its_headers(tmp_path):
+    path = tmp_path / "sixteen.npz"
+    real_16m_npz(path)
+    assert path.stat().st_size < 2_000_000
+    check_refused(tmp_path, ["raw", "info", path], "sixteen.npz", "16777216 samples", str(MAX_SAMPLES))
