@@ -87,6 +87,8 @@ EXR_META = [
     ("usdBrdf:channels", lambda g: '"RGB"', "usdBrdf:channels"),
     ("usdBrdf:parameterization", lambda g: "x" * 100_000, "usdBrdf:parameterization"),
     ("usdBrdf:units", lambda g: "sr", "usdBrdf:units"),
+    ("usdBrdf:colorSpace", lambda g: "c" * 100_000, "usdBrdf:colorSpace"),
+    ("usdBrdf:colorSpace", lambda g: "", "usdBrdf:colorSpace"),
     ("usdBrdf:provenance", lambda g: "null", "usdBrdf:provenance"),
     ("usdBrdf:formatVersion", lambda g: 2, "usdBrdf:formatVersion"),
 ]

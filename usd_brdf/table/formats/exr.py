@@ -44,6 +44,8 @@ MAX_READ_VALUES = 1 << 26
 MAX_CHANNELS = 1024
 #: The longest usdBrdf:* string attribute, in characters (axes JSON of 4096-node axes is ~100 KB).
 MAX_ATTRIBUTE_CHARS = 1 << 24
+#: The longest colour-space name (OCIO names are a few dozen characters).
+MAX_COLORSPACE_CHARS = 256
 _KEYS = ("formatVersion", "parameterization", "axes", "channels", "colorSpace", "units", "provenance")
 
 
@@ -195,9 +197,13 @@ def _read_header(path: Path, spec) -> dict[str, Any]:
         raise TableFormatError(f"{path}: data window must start at 0,0 with depth 1, found {spec.x},{spec.y} depth {spec.depth}")
     if str(spec.format) != "float":
         raise TableFormatError(f"{path}: pixel type expected float (32-bit), found {spec.format}")
+    color_space = _meta(path, spec, "colorSpace", str)
+    if not 0 < len(color_space) <= MAX_COLORSPACE_CHARS:
+        raise TableFormatError(f"{path}: usdBrdf:colorSpace must be 1 to {MAX_COLORSPACE_CHARS} characters, "
+                               f"found {len(color_space)}")
     return {
         "parameterization": pname, "axes": axes, "channels": channels, "units": units,
-        "color_space": _meta(path, spec, "colorSpace", str), "provenance": provenance,
+        "color_space": color_space, "provenance": provenance,
     }
 
 
