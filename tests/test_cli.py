@@ -90,7 +90,7 @@ def test_console_script_exit_codes_and_debug(tmp_path):
     assert ok.returncode == 0 and "incidentOutgoingIsotropic" in ok.stdout
     bad = subprocess.run(cmd + ["table", "info", str(tmp_path / "none.exr")], capture_output=True, text=True)
     assert bad.returncode == EXIT_BAD_INPUT
-    assert bad.stderr.strip().splitlines() == [f"usd-brdf: error: {tmp_path / 'none.exr'}: no such file"]
+    assert bad.stderr.strip().splitlines() == [f"usd-brdf: error: {tmp_path / 'none.exr'}: no such file (table file)"]
     dbg = subprocess.run(cmd + ["--debug", "table", "info", str(tmp_path / "none.exr")], capture_output=True, text=True)
     assert dbg.returncode != 0 and "Traceback" in dbg.stderr
 

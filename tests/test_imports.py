@@ -9,9 +9,8 @@ from pathlib import Path
 from tests.conftest import REPO
 
 PACKAGE = REPO / "usd_brdf"
-#: Still being untangled in issue 17 (the CLI drives the demo and the demo the CLI): the
-#: rule holds for every other module. Remove once usd_brdf/cli/ and the demo are rewritten.
-PENDING = ("usd_brdf.cli", "usd_brdf.demo")
+#: Modules exempt from the cycle rule: none.
+PENDING: tuple[str, ...] = ()
 #: Packages that must not import the ones listed (lower layers below higher ones).
 NOT_ABOVE = {
     "usd_brdf.lighting": ("usd_brdf.render", "usd_brdf.compare", "usd_brdf.demo", "usd_brdf.cli"),
@@ -113,3 +112,23 @@ def test_lower_layers_import_nothing_above_them():
                     if m == low or m.startswith(low + ".") for d in deps
                     if any(d == a or d.startswith(a + ".") for a in above))
     assert upward == []
+
+
+def test_the_layer_contract_holds():
+    """import-linter's contract of pyproject.toml ([tool.importlinter]; docs/architecture.md)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    exe = Path(sys.executable).with_name("lint-imports")
+    run = subprocess.run([str(exe)], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0 and "1 kept, 0 broken" in run.stdout, run.stdout[-2000:] + run.stderr[-2000:]
+
+
+def test_the_cli_is_thin_and_the_demo_does_not_drive_it():
+    graph = import_graph()
+    assert not (PACKAGE / "cli.py").exists()
+    demo = {d for m, deps in graph.items() if m.startswith("usd_brdf.demo") for d in deps}
+    assert not {d for d in demo if d.startswith("usd_brdf.cli")}
+    long = {p.name: n for p in (PACKAGE / "cli").glob("*.py") if (n := len(p.read_text().splitlines())) > 200}
+    assert long == {}

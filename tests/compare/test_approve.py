@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK
+from usd_brdf.cli import ExitCode, EXIT_BAD_INPUT, EXIT_OK
 from tests.conftest import SHIPPED_PROBE, run_cli
 from tests.render import scenes
 from tests.usd.test_bind import GEO, SHOT
@@ -84,7 +84,7 @@ def test_a_batch_renders_compares_summarises_and_skips_what_did_not_change(capsy
     tmp_path, manifest = batch
     out = tmp_path / "review"
     code, text, err = run_cli(capsys, "approve", manifest, "--out", out, "--workers", "2")
-    assert code == 2, text + err                                    # the wool entry fails
+    assert code == ExitCode.FAIL, text + err                                    # the wool entry fails
     summary = json.loads((out / "summary.json").read_text())
     verdicts = {r["name"]: (r["verdict"], r["status"]) for r in summary["entries"]}
     assert verdicts == {"sphere": ("pass", "rendered"), "wool": ("fail", "rendered")}
@@ -95,7 +95,7 @@ def test_a_batch_renders_compares_summarises_and_skips_what_did_not_change(capsy
     assert (out / "wool" / "bind.usda").is_file()
 
     code, text, _ = run_cli(capsys, "approve", manifest, "--out", out, "--workers", "1")
-    assert code == 2 and "sphere: pass (unchanged)" in text and "wool: fail (unchanged)" in text
+    assert code == ExitCode.FAIL and "sphere: pass (unchanged)" in text and "wool: fail (unchanged)" in text
 
     photo = tmp_path / "sphere_photo.exr"                         # a new plate: that entry runs again
     photo.write_bytes((out / "wool" / "render.exr").read_bytes())

@@ -8,6 +8,7 @@ import shutil
 import numpy as np
 import pytest
 
+from usd_brdf.cli import ExitCode
 from tests.conftest import SHIPPED_PROBE, run_cli
 
 LIN = "Linear Rec.709 (sRGB)"
@@ -63,9 +64,9 @@ def test_an_exposure_shifted_copy_warns_or_fails_as_its_thresholds_say(capsys, t
                        "de2000_p95 = { warn = 50, fail = 60 }\n")
     code, out, _ = run_cli(capsys, "compare", "--cg", cg, "--photo", photo, "--out", tmp_path / "a",
                            "--thresholds", lenient)
-    assert code == 1 and "luminance -23.08%" in out                      # 1/1.3 - 1
+    assert code == ExitCode.WARN and "luminance -23.08%" in out                      # 1/1.3 - 1
     code, out, _ = run_cli(capsys, "compare", "--cg", cg, "--photo", photo, "--out", tmp_path / "b")
-    assert code == 2                                                      # the default thresholds fail it
+    assert code == ExitCode.FAIL                                                  # the default thresholds fail it
     code, out, _ = run_cli(capsys, "compare", "--cg", cg, "--photo", photo, "--out", tmp_path / "c",
                            "--exposure-match", "frame")
     report = json.loads((tmp_path / "c" / "report.json").read_text())

@@ -10,7 +10,7 @@ import pytest
 from usd_brdf.cli import EXIT_BAD_INPUT
 from usd_brdf.demo import FULL, QUICK
 from usd_brdf.demo.index import write_index
-from usd_brdf.demo.pipeline import DemoError, find_assets
+from usd_brdf.demo.runner import DemoError, find_assets
 from tests.conftest import REPO, run_cli
 
 

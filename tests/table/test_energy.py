@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from usd_brdf.cli import ExitCode
 from usd_brdf.device.plan import load_plan
 from usd_brdf.device.simulator import simulate_raw
 from usd_brdf.models import get_model
@@ -63,7 +64,7 @@ def test_publish_warns_and_validate_reports_a_named_rule(capsys, gaining, tmp_pa
     assert code == 0 and "directional albedo reaches" in err
     code, out, _ = run_cli(capsys, "validate", tmp_path / "white" / "white.usda")
     lines = [line for line in out.splitlines() if "energy-conservation" in line]
-    assert code == 1 and len(lines) == 1 and lines[0].startswith("warning:")     # 1: warnings only
+    assert code == ExitCode.WARN and len(lines) == 1 and lines[0].startswith("warning:")     # 1: warnings only
 
 
 def test_resample_advises_a_grid_that_fits_the_scan(capsys, tmp_path):

@@ -7,7 +7,7 @@ import os
 
 import pytest
 
-from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK
+from usd_brdf.cli import ExitCode, EXIT_BAD_INPUT, EXIT_OK
 from usd_brdf.models import get_model
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import write_table
@@ -140,7 +140,7 @@ def test_bind_refuses_a_material_given_as_a_url(capsys, tmp_path):
 def test_validate_reports_asset_paths_that_escape(capsys, outside, kind):
     layer, message = _escaping_layer(outside, kind)
     code, out, _ = run(capsys, "validate", layer)
-    assert code == 2
+    assert code == ExitCode.FAIL
     lines = [ln for ln in out.splitlines() if "asset-inside-root" in ln]
     assert len(lines) == 1 and lines[0].startswith("error: /m: asset-inside-root: ") and message in lines[0]
 

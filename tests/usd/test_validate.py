@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK
+from usd_brdf.cli import ExitCode, EXIT_BAD_INPUT, EXIT_OK
 from usd_brdf.models import get_model
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import write_table
@@ -39,7 +39,7 @@ def test_a_published_asset_is_clean(capsys, asset):
 def test_a_missing_table_is_an_error(capsys, asset):
     os.remove(asset / "v001" / "tables" / "cotton.exr")
     code, out, _ = run(capsys, "validate", asset / "cotton.usda")
-    assert code == 2
+    assert code == ExitCode.FAIL
     assert "error: /cotton: table-resolves: @./tables/cotton.exr@ does not resolve to a file" in out
 
 
@@ -47,7 +47,7 @@ def test_a_missing_table_is_an_error(capsys, asset):
 def test_paths_that_escape_the_asset_are_errors(capsys, asset, path):
     _edit_table_path(asset, path)
     code, out, _ = run(capsys, "validate", asset / "cotton.usda")
-    assert code == 2 and "table-path" in out
+    assert code == ExitCode.FAIL and "table-path" in out
 
 
 def test_a_symlink_pointing_outside_is_an_error(capsys, asset, tmp_path):
@@ -55,17 +55,17 @@ def test_a_symlink_pointing_outside_is_an_error(capsys, asset, tmp_path):
     os.replace(asset / "v001" / "tables" / "cotton.exr", outside)
     os.symlink(outside, asset / "v001" / "tables" / "cotton.exr")
     code, out, _ = run(capsys, "validate", asset / "cotton.usda")
-    assert code == 2 and "table-inside-root" in out and str(outside) in out
+    assert code == ExitCode.FAIL and "table-inside-root" in out and str(outside) in out
 
 
 def test_a_corrupt_table_and_a_missing_api(capsys, asset):
     (asset / "v001" / "tables" / "cotton.exr").write_bytes(b"not an exr")
     code, out, _ = run(capsys, "validate", asset / "cotton.usda")
-    assert code == 2 and "table-header" in out
+    assert code == ExitCode.FAIL and "table-header" in out
     layer = asset / "v001" / "cotton.usda"
     layer.write_text(layer.read_text().replace('prepend apiSchemas = ["MeasuredBrdfAPI"]', ""))
     code, out, _ = run(capsys, "validate", asset / "cotton.usda")
-    assert code == 2 and "schema-applied" in out
+    assert code == ExitCode.FAIL and "schema-applied" in out
 
 
 def test_a_missing_file_is_bad_input(capsys, tmp_path):

@@ -33,7 +33,7 @@ inputs are unchanged since its last run (the sha256 of the scene digest, the pho
 the thresholds file, the settings and the usd_brdf version, kept in
 ``OUT/NAME/inputs.json``) is skipped. ``OUT/index.html`` links every report and
 ``OUT/summary.json`` lists the verdicts; the exit status is 0 when every entry passes,
-1 when the worst is a warning, 2 when any fails.
+10 when the worst is a warning, 11 when any fails, 3 when an entry could not run.
 """
 
 from __future__ import annotations
@@ -46,11 +46,12 @@ from pathlib import Path
 
 from ..atomic import write_bytes_atomic
 from . import CompareError, load_toml
+from .approval_report import ApprovalReport
+from .verdicts import worst
 
 ENTRY_KEYS = {"name", "scene", "material", "shot", "prims", "photo", "camera", "res", "spp", "seed", "max_depth",
               "models", "photo_colorspace", "exposure_match", "rois", "mask", "thresholds", "display", "view"}
 PATH_KEYS = ("scene", "material", "shot", "photo", "mask", "thresholds")
-EXIT_FOR = {"pass": 0, "warn": 1, "fail": 2}
 
 
 def load_manifest(path: str | os.PathLike) -> list[dict]:
@@ -113,8 +114,7 @@ def inputs_digest(entry: dict, scene_path: str) -> str:
 def run_entry(entry: dict, out_dir: str) -> dict:
     """Bind (if needed), render and compare one entry; its summary row. Runs on a Dask worker."""
     from ..models import get_model
-    from ..render.film import write_exr
-    from ..render.render import metadata, render_file
+    from ..render.files import render_to_file
     from ..render.tracer import RenderSettings
     from ..usd.bind import bind
     from .compare import compare
@@ -128,62 +128,50 @@ def run_entry(entry: dict, out_dir: str) -> dict:
     record = folder / "inputs.json"
     report_json = folder / "report" / "report.json"
     if record.is_file() and report_json.is_file() and json.loads(record.read_text()).get("digest") == digest:
-        previous = json.loads(report_json.read_text())
-        return {"name": entry["name"], "verdict": previous["verdict"], "status": "unchanged",
+        previous = ApprovalReport.read(report_json)
+        return {"name": entry["name"], "verdict": previous.verdict, "status": "unchanged",
                 "report": f"{entry['name']}/report/report.html"}
     overrides = {k: get_model(v) for k, v in (entry.get("models") or {}).items()}
     settings = RenderSettings(entry["res"][0], entry["res"][1], int(entry.get("spp", 64)), int(entry.get("seed", 0)),
                               int(entry.get("max_depth", 8)), threads=1)
-    result = render_file(scene, settings, camera=entry.get("camera"), overrides=overrides)
     render_path = folder / "render.exr"
-    write_exr(render_path, result.image, metadata(result, scene, None))
+    result = render_to_file(scene, render_path, settings, camera=entry.get("camera"), overrides=overrides)
     report = compare(render_path, entry["photo"], folder / "report", photo_colorspace=entry.get("photo_colorspace"),
                      mask=entry.get("mask"), rois=list(entry.get("rois", [])),
                      exposure_match=entry.get("exposure_match", "none"), display=entry.get("display"),
                      view=entry.get("view"), thresholds=entry.get("thresholds"), title=entry["name"])
     write_bytes_atomic(record, json.dumps({"digest": digest}).encode())
-    return {"name": entry["name"], "verdict": report["verdict"], "status": "rendered",
+    return {"name": entry["name"], "verdict": report.verdict, "status": "rendered",
             "report": f"{entry['name']}/report/report.html", "render_s": round(result.seconds, 2),
-            "flip_mean": report["regions"]["frame"]["metrics"]["flip_mean"],
-            "de2000_mean": report["regions"]["frame"]["metrics"]["de2000_mean"]}
+            "flip_mean": report.frame.metrics.flip_mean, "de2000_mean": report.frame.metrics.de2000_mean}
 
 
 def approve(manifest: str | os.PathLike, out: str | os.PathLike, scheduler: str | None = None,
             workers: int | None = None) -> dict:
     """Run every entry on Dask; write ``summary.json`` and ``index.html``; return the summary."""
-    from dask.distributed import Client, LocalCluster
+    from ..render.distributed import dask_client
 
     entries = load_manifest(manifest)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(n_workers=max(1, min(workers or os.cpu_count() or 1, len(entries))),
-                               threads_per_worker=1, processes=True, dashboard_address=None)
-        client = Client(cluster)
-    else:
-        client = Client(scheduler)
-    try:
+    with dask_client(scheduler, workers, tasks=len(entries)) as client:
         futures = [client.submit(run_entry, e, str(out), pure=False, key=f"approve-{e['name']}") for e in entries]
-        rows = []
-        for entry, future in zip(entries, futures):
-            try:
-                rows.append(future.result())
-            except CompareError as exc:
-                rows.append({"name": entry["name"], "verdict": "error", "status": "error", "error": str(exc)})
-            except Exception as exc:      # noqa: BLE001 - a worker's failure is reported, the batch goes on
-                rows.append({"name": entry["name"], "verdict": "error", "status": "error",
-                             "error": f"{type(exc).__name__}: {exc}"})
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-    order = {"pass": 0, "warn": 1, "fail": 2, "error": 3}
-    worst = max((r["verdict"] for r in rows), key=order.__getitem__)
-    summary = {"manifest": str(Path(manifest).resolve()), "verdict": worst, "entries": rows}
+        rows = [_row(entry, future) for entry, future in zip(entries, futures)]
+    summary = {"manifest": str(Path(manifest).resolve()), "verdict": worst(r["verdict"] for r in rows),
+               "entries": rows}
     write_bytes_atomic(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
     write_bytes_atomic(out / "index.html", _index_html(summary).encode())
     return summary
+
+
+def _row(entry: dict, future) -> dict:
+    """An entry's summary row; a worker's failure is reported and the batch goes on."""
+    try:
+        return future.result()
+    except CompareError as exc:
+        return {"name": entry["name"], "verdict": "error", "status": "error", "error": str(exc)}
+    except Exception as exc:      # noqa: BLE001
+        return {"name": entry["name"], "verdict": "error", "status": "error", "error": f"{type(exc).__name__}: {exc}"}
 
 
 def _index_html(summary: dict) -> str:

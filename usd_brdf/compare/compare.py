@@ -17,6 +17,7 @@ from __future__ import annotations
 import datetime
 import os
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -27,10 +28,10 @@ from . import CompareError
 from .images import load_image
 from .metrics import delta_e_2000_map, flip_map, relative_luminance_error, stats
 from .regions import build_regions, load_mask
+from .approval_report import ApprovalReport, Exposure, Metrics, RegionResult
 from .report import magma, write_html, write_json, write_png
-from .thresholds import ORDER, judge, limits_for, load_thresholds
-
-EXIT_FOR = {"pass": 0, "warn": 1, "fail": 2}
+from .thresholds import judge, limits_for, load_thresholds
+from .verdicts import worst
 #: What a report folder holds (an older one, without the marker, is recognised by it).
 REPORT_FILES = frozenset({"report.json", "report.html", "cg.png", "photo.png", "flip.png", "side_by_side.png"})
 
@@ -39,8 +40,8 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
             cg_colorspace: str | None = None, photo_colorspace: str | None = None, mask: str | None = None,
             rois: list[str] | None = None, exposure_match: str = "none", display: str | None = None,
             view: str | None = None, thresholds: str | None = None, ocio: str | None = None,
-            title: str | None = None, spatial: bool = True) -> dict:
-    """Compare, write the report folder ``out_dir``, return the report (its verdict under ``"verdict"``)."""
+            title: str | None = None, spatial: bool = True) -> ApprovalReport:
+    """Compare, write the report folder ``out_dir``, return the report."""
     from .. import __version__
     from ..color.ocio import config_uri, display_to_xyz, display_view, get_config, luminance
 
@@ -90,37 +91,33 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
     de_map = delta_e_2000_map(photo_xyz, cg_xyz, spatial, mask=mask_pixels)   # the filter stays inside the mask
     clock.lap("de2000")
 
-    region_reports, verdict = {}, "pass"
+    region_reports = {}
     for region in regions:
         flip_s, de_s = stats(f_map, region.mask), stats(de_map, region.mask)
         lum = relative_luminance_error(y_cg, y_photo, region.mask)
-        metrics = {"flip_mean": flip_s["mean"], "flip_p95": flip_s["p95"], "de2000_mean": de_s["mean"],
-                   "de2000_p95": de_s["p95"], "luminance": abs(lum)}
-        region_verdict, reasons = judge(metrics, limits_for(limits, region.name))
-        region_reports[region.name] = {
-            "pixels": region.pixels, "rect": region.rect, "verdict": region_verdict, "reasons": reasons,
-            "metrics": {**metrics, "luminance": lum}, "flip": flip_s, "de2000": de_s}
-        if ORDER[region_verdict] > ORDER[verdict]:
-            verdict = region_verdict
+        metrics = Metrics(flip_s["mean"], flip_s["p95"], de_s["mean"], de_s["p95"], lum)
+        region_verdict, reasons = judge({**metrics.__dict__, "luminance": abs(lum)}, limits_for(limits, region.name))
+        region_reports[region.name] = RegionResult(region.pixels, region.rect, region_verdict, tuple(reasons),
+                                                   metrics, flip_s, de_s)
 
-    report = {
-        "title": title or f"{Path(cg).name} vs {Path(photo).name}",
-        "verdict": verdict,
-        "inputs": {side: {"path": str(img.path), "sha256": img.sha256, "colorspace": img.source_space,
-                          "width": width, "height": height, "format": img.bit_depth}
-                   for side, img in (("cg", cg_img), ("photo", photo_img))},
-        "working_space": working, "ocio_config": config_uri(ocio), "display": display, "view": view,
-        "exposure_match": exposure, "mask": str(mask) if mask else None,
-        "regions": region_reports, "thresholds": limits,
-        "metric_notes": {"flip": "flip-evaluator LDR, 67 ppd, on display-referred images; reference = photo",
-                         "de2000": "colour-science CIEDE2000 on display-referred CIE L*a*b* (D65)"
-                                   + (", S-CIELAB filtered at 67 ppd (within the mask)" if spatial else ", per pixel"),
-                         "luminance": "(mean Y_cg - mean Y_photo) / mean Y_photo, scene-linear"},
-        "usd_brdf_version": __version__,
-        "timings_s": clock.laps,
-        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-    }
-    _write_folder(Path(out_dir), report, cg_disp, photo_disp, f_map)
+    report = ApprovalReport(
+        title=title or f"{Path(cg).name} vs {Path(photo).name}",
+        verdict=worst(r.verdict for r in region_reports.values()),
+        inputs={side: {"path": str(img.path), "sha256": img.sha256, "colorspace": img.source_space,
+                       "width": width, "height": height, "format": img.bit_depth}
+                for side, img in (("cg", cg_img), ("photo", photo_img))},
+        working_space=working, ocio_config=config_uri(ocio), display=display, view=view,
+        exposure_match=Exposure(**exposure), mask=str(mask) if mask else None,
+        regions=region_reports, thresholds=limits,
+        metric_notes={"flip": "flip-evaluator LDR, 67 ppd, on display-referred images; reference = photo",
+                      "de2000": "colour-science CIEDE2000 on display-referred CIE L*a*b* (D65)"
+                                + (", S-CIELAB filtered at 67 ppd (within the mask)" if spatial else ", per pixel"),
+                      "luminance": "(mean Y_cg - mean Y_photo) / mean Y_photo, scene-linear"},
+        usd_brdf_version=__version__,
+        timings_s=clock.laps,
+        created=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+    )
+    report = _write_folder(Path(out_dir), report, cg_disp, photo_disp, f_map)
     clock.lap("report")
     return report
 
@@ -139,7 +136,7 @@ class _Clock:
         self._last = now
 
 
-def _write_folder(out: Path, report: dict, cg_disp, photo_disp, f_map) -> None:
+def _write_folder(out: Path, report: ApprovalReport, cg_disp, photo_disp, f_map) -> ApprovalReport:
     staging = staging_dir(out)
     try:
         images = {"cg": staging / "cg.png", "photo": staging / "photo.png", "flip": staging / "flip.png",
@@ -149,10 +146,11 @@ def _write_folder(out: Path, report: dict, cg_disp, photo_disp, f_map) -> None:
         write_png(images["flip"], magma(f_map))
         gap = np.full((cg_disp.shape[0], 8, 3), 0.1, np.float32)
         write_png(images["side_by_side"], np.concatenate([cg_disp, gap, photo_disp], axis=1))
-        report["images"] = {k: v.name for k, v in images.items()}
-        write_json(staging / "report.json", report)
+        report = replace(report, images={k: v.name for k, v in images.items()})
+        write_json(staging / "report.json", report.to_json())
         write_html(staging / "report.html", report, images)
         replace_dir(staging, out)
+        return report
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise

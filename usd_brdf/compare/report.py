@@ -17,6 +17,7 @@ import numpy as np
 
 from ..atomic import write_bytes_atomic
 from ..imageio import write_image
+from .approval_report import ApprovalReport
 
 VERDICT_COLOUR = {"pass": "#2e7d32", "warn": "#ef6c00", "fail": "#c62828"}
 
@@ -49,29 +50,29 @@ def _fmt(v) -> str:
     return f"{v:.4g}" if isinstance(v, float) else html.escape(str(v))
 
 
-def write_html(path: Path, report: dict, images: dict[str, Path]) -> None:
+def write_html(path: Path, report: ApprovalReport, images: dict[str, Path]) -> None:
     e = html.escape
     rows = []
-    for name, region in report["regions"].items():
-        m = region["metrics"]
-        colour = VERDICT_COLOUR[region["verdict"]]
+    for name, region in report.regions.items():
+        m = region.metrics
+        colour = VERDICT_COLOUR[region.verdict]
         rows.append(
-            f"<tr><td>{e(name)}</td><td>{region['pixels']}</td><td>{_fmt(m['flip_mean'])}</td>"
-            f"<td>{_fmt(m['flip_p95'])}</td><td>{_fmt(m['de2000_mean'])}</td><td>{_fmt(m['de2000_p95'])}</td>"
-            f"<td>{m['luminance'] * 100:+.2f}%</td>"
-            f"<td style='color:{colour};font-weight:bold'>{e(region['verdict'])}</td>"
-            f"<td>{e('; '.join(region['reasons']) or '-')}</td></tr>")
+            f"<tr><td>{e(name)}</td><td>{region.pixels}</td><td>{_fmt(m.flip_mean)}</td>"
+            f"<td>{_fmt(m.flip_p95)}</td><td>{_fmt(m.de2000_mean)}</td><td>{_fmt(m.de2000_p95)}</td>"
+            f"<td>{m.luminance * 100:+.2f}%</td>"
+            f"<td style='color:{colour};font-weight:bold'>{e(region.verdict)}</td>"
+            f"<td>{e('; '.join(region.reasons) or '-')}</td></tr>")
     inputs = []
     for side in ("cg", "photo"):
-        i = report["inputs"][side]
+        i = report.inputs[side]
         inputs.append(f"<tr><td>{side}</td><td>{e(i['path'])}</td><td>{e(i['colorspace'])}</td>"
                       f"<td><code>{e(i['sha256'][:16])}...</code></td><td>{i['width']}x{i['height']}</td></tr>")
-    verdict = report["verdict"]
+    verdict = report.verdict
     thresholds = "".join(f"<tr><td>{e(k)}</td><td>{v['warn']:.4g}</td><td>{v['fail']:.4g}</td></tr>"
-                         for k, v in report["thresholds"]["thresholds"].items())
-    exposure = report["exposure_match"]
+                         for k, v in report.thresholds["thresholds"].items())
+    exposure = report.exposure_match
     page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>Approval: {e(report['title'])} ({e(verdict)})</title>
+<html lang="en"><head><meta charset="utf-8"><title>Approval: {e(report.title)} ({e(verdict)})</title>
 <style>
 body {{ font-family: system-ui, sans-serif; margin: 24px; background: #181818; color: #e8e8e8; }}
 h1 span {{ color: {VERDICT_COLOUR[verdict]}; }}
@@ -83,10 +84,10 @@ img {{ max-width: 100%; display: block; }} .pair img, .wipe img, #flip {{ width:
 table {{ border-collapse: collapse; margin: 8px 0 20px; }} td, th {{ border: 1px solid #444; padding: 4px 8px; }}
 th {{ background: #262626; }} code {{ color: #9cdcfe; }}
 </style></head><body>
-<h1>Approval: {e(report['title'])} <span id="verdict">{e(verdict.upper())}</span></h1>
-<p>Display <b>{e(report['display'])}</b>, view <b>{e(report['view'])}</b>; working space {e(report['working_space'])};
-OCIO config <code>{e(report['ocio_config'])}</code>; exposure match: {e(str(exposure['region']))}
-(x{exposure['scale']:.4g}, {exposure['stops']:+.3f} stops).</p>
+<h1>Approval: {e(report.title)} <span id="verdict">{e(verdict.upper())}</span></h1>
+<p>Display <b>{e(report.display)}</b>, view <b>{e(report.view)}</b>; working space {e(report.working_space)};
+OCIO config <code>{e(report.ocio_config)}</code>; exposure match: {e(str(exposure.region))}
+(x{exposure.scale:.4g}, {exposure.stops:+.3f} stops).</p>
 <h2>Side by side</h2>
 <div class="pair"><figure><img id="cg" alt="CG render" src="{_data_uri(images['cg'])}"><figcaption>CG render</figcaption></figure>
 <figure><img id="photo" alt="photograph" src="{_data_uri(images['photo'])}"><figcaption>photograph</figcaption></figure></div>
@@ -99,11 +100,11 @@ OCIO config <code>{e(report['ocio_config'])}</code>; exposure match: {e(str(expo
 <h2>Metrics</h2>
 <table id="metrics"><tr><th>region</th><th>pixels</th><th>FLIP mean</th><th>FLIP p95</th><th>&Delta;E00 mean</th>
 <th>&Delta;E00 p95</th><th>luminance</th><th>verdict</th><th>why</th></tr>{''.join(rows)}</table>
-<h2>Thresholds ({e(report['thresholds']['source'])})</h2>
+<h2>Thresholds ({e(report.thresholds['source'])})</h2>
 <table><tr><th>metric</th><th>warn</th><th>fail</th></tr>{thresholds}</table>
 <h2>Provenance</h2>
 <table><tr><th>input</th><th>file</th><th>colour space</th><th>sha256</th><th>size</th></tr>{''.join(inputs)}</table>
-<p>usd_brdf {e(report['usd_brdf_version'])}; {e(report['created'])}</p>
+<p>usd_brdf {e(report.usd_brdf_version)}; {e(report.created)}</p>
 <script>
 // each image is embedded once: the wipe shows the same two
 document.getElementById("wipe-base").src = document.getElementById("photo").src;

@@ -12,11 +12,12 @@ photograph: the ground-truth fabric under the original probe, through a camera m
 (exposure, sensor noise, an 8-bit sRGB-encoded file). ``OUT_DIR/index.html`` links
 every artefact.
 
-Modules: :mod:`.pipeline` (settings, the stage runner, the staging folder),
+Modules: :mod:`.runner` (settings, the stage runner), :mod:`.pipeline` (the staging folder, the result),
 :mod:`.steps` (the stages), :mod:`.photography` (the camera model), :mod:`.figure`
 (the side-by-side), :mod:`.index` (the front page).
 """
 
-from .pipeline import FULL, QUICK, DemoError, DemoSettings, run_demo
+from .pipeline import DemoResult, run_demo
+from .runner import FULL, QUICK, DemoError, DemoSettings
 
-__all__ = ["FULL", "QUICK", "DemoError", "DemoSettings", "run_demo"]
+__all__ = ["FULL", "QUICK", "DemoError", "DemoResult", "DemoSettings", "run_demo"]

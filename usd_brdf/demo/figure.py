@@ -6,9 +6,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..compare.approval_report import ApprovalReport
 
-def side_by_side(out: Path, photo_png: Path, measured_png: Path, plastic_png: Path, measured: dict,
-                 plastic: dict) -> None:
+
+def side_by_side(out: Path, photo_png: Path, measured_png: Path, plastic_png: Path, measured: ApprovalReport,
+                 plastic: ApprovalReport) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -22,8 +24,8 @@ def side_by_side(out: Path, photo_png: Path, measured_png: Path, plastic_png: Pa
         return buf.get_pixels(oiio.FLOAT)[..., :3]
 
     def caption(name, report):
-        m = report["regions"]["frame"]["metrics"]
-        return f"{name}\n{report['verdict'].upper()}: FLIP {m['flip_mean']:.3f}, ΔE00 {m['de2000_mean']:.2f}"
+        m = report.frame.metrics
+        return f"{name}\n{report.verdict.upper()}: FLIP {m.flip_mean:.3f}, ΔE00 {m.de2000_mean:.2f}"
 
     panels = [(pixels(photo_png), "photograph (8-bit sRGB plate)\nground truth, original probe"),
               (pixels(measured_png), caption("measured table, reconstructed probe", measured)),

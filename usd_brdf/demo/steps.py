@@ -9,15 +9,14 @@ from __future__ import annotations
 
 import contextlib
 import os
-import subprocess
-import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .pipeline import CLOTH_PRIM, MATERIAL, MATERIAL_PRIM, PRESET, DemoError, DemoSettings, Runner, simulator, stop
+from .runner import CLOTH_PRIM, MATERIAL, MATERIAL_PRIM, PRESET, DemoError, DemoSettings, Runner
 
 # The photographer shoots the ball looking along -Z (from the shot camera's side) and
 # along +X; each view's blind spot (straight behind the ball) is seen by the other.
@@ -55,77 +54,123 @@ class Context:
 
 
 def acquire_start(ctx: Context) -> None:
-    """Start the simulator and the scan; the scan runs in the background (a separate
-    ``usd-brdf acquire`` process) while the set is photographed, as on a shoot."""
+    """Start the simulator (a separate process, as an instrument is) and the scan; the scan
+    runs in a background thread while the set is photographed, as on a shoot."""
     from ..device.plan import load_plan
+    from ..device.start import simulator_process
 
     preset = ctx.assets / "materials" / f"{PRESET}.toml"
     plan = ctx.assets / "plans" / f"{ctx.settings.plan}.toml"
     scan = ctx.folder("scan")
     with ctx.run.stage("acquire: start the scan") as st:
-        url, pid = ctx.cleanup.enter_context(simulator(preset, scan / "simulator.log"))
-        argv = ["acquire", "--device", url, "--plan", str(plan), "--out", str(scan), "--sample",
-                "silk lining (costume sample)", "--operator", "usd-brdf demo"]
-        out = ctx.cleanup.enter_context(open(scan / "acquire.out", "w", encoding="utf-8"))
-        err = ctx.cleanup.enter_context(open(scan / "acquire.err", "w", encoding="utf-8"))
-        proc = subprocess.Popen([sys.executable, "-m", "usd_brdf.cli", *argv], stdout=out, stderr=err)
-        ctx.cleanup.callback(stop, proc)
-        ctx.values["scan"] = (proc, time.perf_counter())
-        points = len(load_plan(plan))
-        st.command = (f"usd-brdf device simulate --preset {ctx.run.show_path(preset)} --listen 127.0.0.1:0 &\n"
-                      f"{ctx.run.shown(argv)} &")
-        st.summary = (f"simulator pid {pid} at {url}; scanning {points:,} plan points ({plan.name}) in the "
-                      f"background, pid {proc.pid}")
+        url, pid = ctx.cleanup.enter_context(simulator_process(preset, scan / "simulator.log"))
+        scan_thread = _Scan(url, load_plan(plan), scan)
+        scan_thread.start()
+        ctx.values["scan"] = (scan_thread, time.perf_counter())
+        st.command = f"usd-brdf device simulate --preset {ctx.run.show_path(preset)} --listen 127.0.0.1:0 &"
+        ctx.run.command(st, "acquire", "--device", url, "--plan", plan, "--out", scan, "--sample", SAMPLE,
+                        "--operator", OPERATOR)
+        st.command += " &"
+        st.summary = (f"simulator pid {pid} at {url}; scanning {len(scan_thread.plan):,} plan points ({plan.name}) "
+                      f"in the background")
         st.outputs = ["scan/simulator.log"]
 
 
+SAMPLE, OPERATOR = "silk lining (costume sample)", "usd-brdf demo"
+
+
+class _Scan(threading.Thread):
+    """:func:`usd_brdf.device.acquire.acquire` in the background; ``result`` or ``error`` when done."""
+
+    def __init__(self, url: str, plan, out: Path):
+        super().__init__(name="demo-scan", daemon=True)  # the simulator's end ends a scan left running
+        self.url, self.plan, self.out = url, plan, out
+        self.result, self.error = None, None
+
+    def run(self) -> None:
+        from ..device.acquire import acquire
+        from ..device.driver import Reflectometer
+
+        try:
+            device = Reflectometer(self.url)
+            try:
+                self.result = acquire(device, self.plan, self.out, sample=SAMPLE, operator=OPERATOR)
+            finally:
+                device.close()
+        except Exception as exc:  # noqa: BLE001 - reported by acquire_finish, in the main thread
+            self.error = exc
+
+
 def acquire_finish(ctx: Context) -> None:
-    proc, started = ctx.values["scan"]
+    scan_thread, started = ctx.values["scan"]
     scan = ctx.folder("scan")
     with ctx.run.stage("acquire: the scan") as st:
-        rc = proc.wait()
-        lines = [ln for ln in (scan / "acquire.out").read_text().splitlines() if ln.strip()]
-        if rc != 0:
-            errors = [ln for ln in (scan / "acquire.err").read_text().replace("\r", "\n").splitlines()
-                      if "error" in ln.lower()]
-            raise DemoError(f"stage acquire: the scan exited {rc}: {(errors or lines or ['no message'])[-1]}")
+        scan_thread.join()
+        if scan_thread.error is not None:
+            raise DemoError(f"stage acquire: the scan failed: {scan_thread.error}")
         st.command = "(waits for the background scan)"
-        st.summary = (lines[-1].replace(str(ctx.work) + "/", "") if lines else "") + \
-            f"; {time.perf_counter() - started:.0f} s from the start of the scan"
-        st.outputs = ["scan/raw.npz", "scan/journal.jsonl", "scan/acquire.out"]
+        ctx.run.done(st, scan_thread.result)
+        st.summary += f"; {time.perf_counter() - started:.0f} s from the start of the scan"
+        st.outputs = ["scan/raw.npz", "scan/journal.jsonl"]
     ctx.keep("measurement", "raw samples (RawSamples .npz)", scan / "raw.npz")
     ctx.keep("measurement", "the scan's journal (JSON lines)", scan / "journal.jsonl")
 
 
 def clean(ctx: Context) -> None:
+    from ..edit.clean import clean_file
+
+    raw, out = ctx.path("scan", "raw.npz"), ctx.path("scan", "clean.npz")
     with ctx.run.stage("clean") as st:
-        ctx.run.cli(st, "clean", ctx.path("scan", "raw.npz"), "--out", ctx.path("scan", "clean.npz"))
+        ctx.run.command(st, "clean", raw, "--out", out)
+        ctx.run.done(st, clean_file(raw, out))
         st.outputs = ["scan/clean.npz", "scan/clean.edits.json"]
-    ctx.keep("measurement", "cleaned samples", ctx.path("scan", "clean.npz"))
+    ctx.keep("measurement", "cleaned samples", out)
     ctx.keep("measurement", "edit list (outliers flagged)", ctx.path("scan", "clean.edits.json"))
 
 
 def resample(ctx: Context) -> None:
-    table = ctx.path("scan", f"{MATERIAL}.exr")
+    from ..resample.files import resample_file
+
+    clean_npz, table = ctx.path("scan", "clean.npz"), ctx.path("scan", f"{MATERIAL}.exr")
     with ctx.run.stage("resample (NURBS)") as st:
-        ctx.run.cli(st, "resample", ctx.path("scan", "clean.npz"), "--grid", ctx.settings.grid, "--out", table)
+        ctx.run.command(st, "resample", clean_npz, "--grid", ctx.settings.grid, "--out", table)
+        ctx.run.done(st, resample_file(clean_npz, ctx.settings.grid, table))
         st.outputs = [ctx.run.rel(table)]
     ctx.keep("table", "resampled table (EXR table layout)", table)
 
 
+@dataclass(frozen=True)
+class _Wrote:
+    path: Path
+
+    def summary(self) -> str:
+        return f"wrote {self.path}"
+
+
 def figures(ctx: Context) -> None:
-    clean_npz, table = ctx.path("scan", "clean.npz"), ctx.path("scan", f"{MATERIAL}.exr")
+    from ..raw import read_raw_npz
+    from ..table.formats import read_table
+    from ..viz.plots import plot
+    from ..viz.view import write_view
+
+    clean_npz, table_path = ctx.path("scan", "clean.npz"), ctx.path("scan", f"{MATERIAL}.exr")
+    samples, table = read_raw_npz(clean_npz), read_table(table_path)
+    incident = (np.radians(45.0), 0.0)
     with ctx.run.stage("figures and views") as st:
-        for kind, extra in (("runs", ()), ("polar", ()), ("coverage", ()), ("compare", ("--table", table))):
+        for kind, with_table in (("runs", False), ("polar", False), ("coverage", False), ("compare", True)):
             out = ctx.path("figures", f"raw_{kind}.png")
-            ctx.run.cli(st, "plot", clean_npz, "--kind", kind, "--incident", "45,0", "--out", out, *extra)
-            ctx.keep("figures", f"raw samples: {kind}" + (" (with the table)" if extra else ""), out)
+            ctx.run.command(st, "plot", clean_npz, "--kind", kind, "--incident", "45,0", "--out", out,
+                            *(("--table", table_path) if with_table else ()))
+            plot(kind, samples, out, incident=incident, log=True, table=table if with_table else None)
+            ctx.keep("figures", f"raw samples: {kind}" + (" (with the table)" if with_table else ""), out)
         lobe = ctx.path("figures", "table_lobe.png")
-        ctx.run.cli(st, "plot", table, "--kind", "lobe", "--incident", "45,0", "--out", lobe)
+        ctx.run.command(st, "plot", table_path, "--kind", "lobe", "--incident", "45,0", "--out", lobe)
+        plot("lobe", table, lobe, incident=incident, log=True)
         ctx.keep("figures", "table: lobe at 45,0", lobe)
-        for what, src in (("raw", clean_npz), ("table", table)):
+        for what, src, data in (("raw", clean_npz, samples), ("table", table_path, table)):
             out = ctx.path("views", f"{what}_view.html")
-            ctx.run.cli(st, "view", src, "--out", out)
+            ctx.run.command(st, "view", src, "--out", out)
+            write_view(data, out, name=Path(src).stem)
             ctx.keep("views", f"interactive {what} view", out)
         st.summary = "5 figures, 2 interactive views"
 
@@ -134,23 +179,32 @@ def figures(ctx: Context) -> None:
 
 
 def publish(ctx: Context) -> None:
+    from ..usd.publish import publish as publish_table
+    from ..usd.validate import validate_file
+
+    table = ctx.path("scan", f"{MATERIAL}.exr")
     with ctx.run.stage("publish") as st:
-        ctx.run.cli(st, "publish", ctx.path("scan", f"{MATERIAL}.exr"), "--name", MATERIAL, "--out",
-                    ctx.folder("assets"))
-        asset = ctx.path("assets", MATERIAL, f"{MATERIAL}.usda")
-        published = st.summary
-        rc, _ = ctx.run.cli(st, "validate", asset, ok=(0, 1))
-        st.summary = f"{published}; validate: {'clean' if rc == 0 else 'warnings'}"
+        ctx.run.command(st, "publish", table, "--name", MATERIAL, "--out", ctx.folder("assets"))
+        published = ctx.run.done(st, publish_table(table, MATERIAL, ctx.folder("assets")))
+        asset = published.root_layer
+        ctx.run.command(st, "validate", asset)
+        check = validate_file(asset)
+        if check.errors:
+            raise DemoError(f"stage publish: {check.summary()}: {check.lines()[0]}")
+        st.summary += f"; validate: {'clean' if not check.findings else 'warnings'}"
         st.outputs = [ctx.run.rel(asset)]
     ctx.keep("usd", "material asset (MeasuredBrdfAPI, versioned)", asset)
 
 
 def bind(ctx: Context) -> None:
+    from ..usd.bind import bind_file
+
     shot = ctx.assets / "shot" / "shot.usda"
+    material = ctx.path("assets", MATERIAL, f"{MATERIAL}.usda")
     bound = ctx.path("shot", "shot_silk.usda")
     with ctx.run.stage("bind") as st:
-        ctx.run.cli(st, "bind", "--shot", shot, "--material", ctx.path("assets", MATERIAL, f"{MATERIAL}.usda"),
-                    "--prim", CLOTH_PRIM, "--out", bound)
+        ctx.run.command(st, "bind", "--shot", shot, "--material", material, "--prim", CLOTH_PRIM, "--out", bound)
+        ctx.run.done(st, bind_file(shot, material, [CLOTH_PRIM], bound))
         st.outputs = [ctx.run.rel(bound)]
     ctx.keep("usd", "shot with the silk bound to the cloth", bound)
 
@@ -184,9 +238,11 @@ def probe(ctx: Context) -> None:
     import OpenImageIO as oiio
 
     from ..imageio import write_image
+    from ..latlong import read_latlong
+    from ..lighting.files import BallView, merge_bracket_file, unwrap_probe_file
+    from ..lighting.headers import METER, linear_rgb
     from ..lighting.meter import LUMA_REC709, illuminance, scale_to_reading
     from ..lighting.mirrorball import Ball
-    from ..render.scene import read_latlong
 
     original = ctx.assets / "hdri" / "courtyard.exr"
     size = ctx.settings.ball_px
@@ -197,30 +253,30 @@ def probe(ctx: Context) -> None:
             ball = Ball((size / 2.0, size / 2.0), size / 2.0 - 12.0, view)
             names, times_file = _bracket(ctx, truth, ball, f"bracket_{'ab'[k]}", seed=k)
             hdr = ctx.path("set", f"ball_{'ab'[k]}.exr")
-            ctx.run.cli(st, "probe", "merge", *names, "--times", times_file, "--out", hdr,
-                        "--figures", ctx.folder("set", f"figures_{'ab'[k]}"))
+            figures = ctx.folder("set", f"figures_{'ab'[k]}")
+            ctx.run.command(st, "probe", "merge", *names, "--times", times_file, "--out", hdr, "--figures", figures)
+            notes.append(merge_bracket_file(names, hdr, times=times_file, figures=figures).detail())
             balls.append((ball, names))
             merged.append(hdr)
-            notes.append(st.summary.split(": ", 1)[-1])
         st.command = (f"(the set photographer: a {size} px mirror ball from {len(BALL_VIEWS)} directions, "
                       f"{len(balls[0][1])} 8-bit frames each over 20 stops, unknown response)\n" + st.command)
         (a, _), (b, _) = balls
         unwrapped = ctx.path("set", "probe_unwrapped.exr")
-        ctx.run.cli(st, "probe", "unwrap", merged[0], "--center", f"{a.center[0]:g},{a.center[1]:g}", "--radius",
-                    f"{a.radius:g}", "--view-dir", _csv(a.view_dir), "--second", merged[1], "--second-center",
-                    f"{b.center[0]:g},{b.center[1]:g}", "--second-radius", f"{b.radius:g}", "--second-view-dir",
-                    _csv(b.view_dir), "--width", ctx.settings.probe_width, "--out", unwrapped,
-                    "--figure", ctx.path("set", "probe.png"))
-        unwrap_note = st.summary.split(": ", 1)[-1]
+        ctx.run.command(st, "probe", "unwrap", merged[0], "--center", f"{a.center[0]:g},{a.center[1]:g}", "--radius",
+                        f"{a.radius:g}", "--view-dir", _csv(a.view_dir), "--second", merged[1], "--second-center",
+                        f"{b.center[0]:g},{b.center[1]:g}", "--second-radius", f"{b.radius:g}", "--second-view-dir",
+                        _csv(b.view_dir), "--width", ctx.settings.probe_width, "--out", unwrapped,
+                        "--figure", ctx.path("set", "probe.png"))
+        views = [BallView(str(m), tuple(x.center), x.radius, tuple(x.view_dir)) for m, x in zip(merged, (a, b))]
+        unwrap_note = unwrap_probe_file(views, unwrapped, width=ctx.settings.probe_width,
+                                        figure=ctx.path("set", "probe.png")).detail()
         reading = illuminance(truth)                    # the colour meter at the subject, dome up
         scaled, scale = scale_to_reading(read_latlong(str(unwrapped)), reading)
         lux = float(reading @ LUMA_REC709)
         probe_exr = ctx.path("set", "probe.exr")
-        write_image(probe_exr, scaled.astype(np.float32), oiio.FLOAT, ("R", "G", "B"), {
-            "compression": "zip", "usdBrdf:colorSpace": "Linear Rec.709 (sRGB)",
-            "oiio:ColorSpace": "Linear Rec.709 (sRGB)",
-            "usdBrdf:meter": {"irradiance_up_rgb": reading.tolist(), "scale_rgb": scale.tolist(),
-                              "source": unwrapped.name}})
+        write_image(probe_exr, scaled.astype(np.float32), oiio.FLOAT, ("R", "G", "B"),
+                    linear_rgb("Linear Rec.709 (sRGB)", METER, {"irradiance_up_rgb": reading.tolist(),
+                                                                "scale_rgb": scale.tolist(), "source": unwrapped.name}))
         st.command += (f"\n(the gaffer's colour meter, dome up: E = {_csv(reading)} per channel, {lux:.4g} "
                        f"luminance-weighted; the probe scaled x{_csv(scale)} to it)")
         st.summary = f"{notes[0]}; {unwrap_note}; meter E_up {lux:.4g}, scale {_csv(np.round(scale, 5))}"
@@ -266,12 +322,25 @@ def relight(ctx: Context) -> None:
 # --- renders -----------------------------------------------------------------------
 
 
-def _render(ctx: Context, st, scene: Path, name: str, spp: int, *extra) -> Path:
-    out = ctx.path("renders", f"{name}.exr")
-    res = str(ctx.settings.res)
-    ctx.run.cli(st, "render", scene, "--out", out, "--res", res, res, "--spp", spp, "--seed",
-                {"measured": 1, "plastic": 2, "truth": 3}[name], "--display", ctx.path("renders", f"{name}.png"),
-                *extra)
+SEEDS = {"measured": 1, "plastic": 2, "truth": 3}
+
+
+def _render(ctx: Context, st, scene: Path, name: str, spp: int, context: str = "usdBrdf",
+            model: str | None = None) -> Path:
+    """``usd-brdf render`` of ``scene`` into renders/NAME.exr and .png (OCIO default display/view)."""
+    from ..models import get_model
+    from ..render.files import render_to_file
+    from ..render.tracer import RenderSettings
+
+    out, png = ctx.path("renders", f"{name}.exr"), ctx.path("renders", f"{name}.png")
+    res = ctx.settings.res
+    extra = (("--render-context", context) if context != "usdBrdf" else ()) + \
+        (("--model", f"{MATERIAL_PRIM}={model}") if model else ())
+    ctx.run.command(st, "render", scene, "--out", out, "--res", res, res, "--spp", spp, "--seed", SEEDS[name],
+                    "--display", png, *extra)
+    settings = RenderSettings(res, res, spp, SEEDS[name], 8, os.cpu_count() or 1)
+    ctx.run.done(st, render_to_file(scene, out, settings, overrides={MATERIAL_PRIM: get_model(model)} if model else None,
+                                    render_context=context, display=png))
     return out
 
 
@@ -285,7 +354,7 @@ def render_measured(ctx: Context) -> None:
 def render_plastic(ctx: Context) -> None:
     with ctx.run.stage("render: UsdPreviewSurface fallback") as st:
         _render(ctx, st, ctx.path("shot", "shot_silk_set_probe.usda"), "plastic", ctx.settings.spp,
-                "--render-context", "universal")
+                context="universal")
         st.outputs = ["renders/plastic.exr"]
     ctx.keep("renders", "UsdPreviewSurface fallback, reconstructed probe", ctx.path("renders", "plastic.png"))
 
@@ -303,7 +372,7 @@ def photograph(ctx: Context) -> None:
 
     with ctx.run.stage("photograph") as st:
         scene = _truth_shot(ctx)
-        truth = _render(ctx, st, scene, "truth", ctx.settings.photo_spp, "--model", f"{MATERIAL_PRIM}={PRESET}")
+        truth = _render(ctx, st, scene, "truth", ctx.settings.photo_spp, model=PRESET)
         radiance, spec = read_rgb(truth, "ground-truth render", DemoError)
         res = ctx.settings.res
         matte = coverage(Tracer(load_scene(scene)), RenderSettings(res, res, 1, seed=5), [MATERIAL_PRIM])
@@ -359,21 +428,20 @@ def _truth_shot(ctx: Context) -> Path:
 # --- approval ----------------------------------------------------------------------
 
 
-def _compare(ctx: Context, name: str, title: str) -> dict:
-    import json
-
+def _compare(ctx: Context, name: str, title: str):
+    from ..compare.compare import compare
     from .photography import PLATE_COLORSPACE
 
     out = ctx.folder("approval", name)
+    cg, plate, mask = ctx.path("renders", f"{name}.exr"), ctx.path("renders", "plate.png"), \
+        ctx.path("renders", "cloth_mask.png")
     with ctx.run.stage(f"compare: {name}") as st:
-        ctx.run.cli(st, "compare", "--cg", ctx.path("renders", f"{name}.exr"), "--photo",
-                    ctx.path("renders", "plate.png"), "--photo-colorspace", PLATE_COLORSPACE, "--mask",
-                    ctx.path("renders", "cloth_mask.png"), "--exposure-match", "frame", "--out", out, ok=(0, 1, 2))
-        report = json.loads((out / "report.json").read_text())
-        m = report["regions"]["frame"]["metrics"]
-        st.summary = (f"{report['verdict'].upper()}: FLIP mean {m['flip_mean']:.4f}, dE00 mean "
-                      f"{m['de2000_mean']:.3f}, luminance {m['luminance']:+.2%}, exposure match "
-                      f"{report['exposure_match']['stops']:+.3f} stops")
+        ctx.run.command(st, "compare", "--cg", cg, "--photo", plate, "--photo-colorspace", PLATE_COLORSPACE,
+                        "--mask", mask, "--exposure-match", "frame", "--out", out)
+        report = compare(cg, plate, out, photo_colorspace=PLATE_COLORSPACE, mask=str(mask), exposure_match="frame")
+        m = report.frame.metrics
+        st.summary = (f"{report.verdict.upper()}: FLIP mean {m.flip_mean:.4f}, dE00 mean {m.de2000_mean:.3f}, "
+                      f"luminance {m.luminance:+.2%}, exposure match {report.exposure_match.stops:+.3f} stops")
         st.outputs = [f"approval/{name}/report.html"]
     ctx.keep("approval", title, out / "report.html")
     ctx.values[name] = report
@@ -409,11 +477,12 @@ RATIO_REQUIRED = 2.0
 
 def the_point(ctx: Context) -> dict:
     """Does the measured material pass, with FLIP and CIEDE2000 at least 2x below the fallback's?"""
-    m = ctx.values["measured"]["regions"]["frame"]["metrics"]
-    p = ctx.values["plastic"]["regions"]["frame"]["metrics"]
+    from dataclasses import asdict
+
+    measured, plastic = ctx.values["measured"], ctx.values["plastic"]
+    m, p = asdict(measured.frame.metrics), asdict(plastic.frame.metrics)
     ratios = {k: p[k] / max(m[k], 1e-12) for k in ("flip_mean", "de2000_mean")}
-    holds = ctx.values["measured"]["verdict"] == "pass" and all(r >= RATIO_REQUIRED for r in ratios.values())
+    holds = measured.verdict == "pass" and all(r >= RATIO_REQUIRED for r in ratios.values())
     return {"holds": bool(holds), "required_ratio": RATIO_REQUIRED,
-            "measured": {"verdict": ctx.values["measured"]["verdict"], **m},
-            "plastic": {"verdict": ctx.values["plastic"]["verdict"], **p},
+            "measured": {"verdict": measured.verdict, **m}, "plastic": {"verdict": plastic.verdict, **p},
             "ratios": ratios, "plate_exposure": ctx.values.get("exposure")}

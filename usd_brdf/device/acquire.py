@@ -45,6 +45,14 @@ class AcquireResult:
     torn_bytes: int
     stats: dict[str, Any]
 
+    def notes(self) -> list[str]:
+        return [f"repaired the journal's torn tail ({self.torn_bytes} bytes)"] if self.torn_bytes else []
+
+    def summary(self) -> str:
+        kinds = ", ".join(sorted({why.split(":")[0] for _, why in self.missing})) or "none"
+        return (f"wrote {self.raw_path}: {self.samples} samples, {len(self.missing)} plan point(s) missing "
+                f"({kinds}); {self.stats['retries']} retries, {self.stats['rehomed']} re-homes")
+
 
 def _now() -> str:
     return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")

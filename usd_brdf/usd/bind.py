@@ -16,6 +16,7 @@ Asset paths in the override are relative to it.
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..atomic import write_bytes_atomic
@@ -25,6 +26,25 @@ from .paths import URL, require_contained
 STRENGTHS = ("weakerThanDescendants", "strongerThanDescendants")
 PURPOSES = ("full", "preview")
 SCOPE_NAMES = ("Looks", "Materials")
+
+
+@dataclass(frozen=True)
+class Bound:
+    """What :func:`bind_file` wrote: the override layer binding ``material`` to ``prims``."""
+
+    out: Path
+    material: Path
+    prims: tuple[str, ...]
+
+    def summary(self) -> str:
+        return (f"wrote {self.out}: {self.material.stem} bound to {len(self.prims)} prim(s); open {self.out} for "
+                "the shot with the binding")
+
+
+def bind_file(shot: str | os.PathLike, material: str | os.PathLike, prims: list[str], out: str | os.PathLike,
+              strength: str = "weakerThanDescendants", purpose: str | None = None) -> Bound:
+    """:func:`bind`, as a stage result."""
+    return Bound(bind(shot, material, prims, out, strength, purpose), Path(material), tuple(prims))
 
 
 def bind(shot: str | os.PathLike, material: str | os.PathLike, prims: list[str], out: str | os.PathLike,

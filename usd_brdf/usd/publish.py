@@ -46,6 +46,19 @@ class Published:
     usdz: Path | None
     energy: object = None        # usd_brdf.table.energy.EnergyCheck of the table
 
+    def notes(self) -> list[str]:
+        return []
+
+    def warnings(self, table: str) -> list[str]:
+        """The energy-gain warning, if the table gains energy (publish never changes the table)."""
+        if not (self.energy is not None and self.energy.gains):
+            return []
+        return [self.energy.warning(table).replace("`--energy clamp`", "`usd-brdf table convert --energy clamp`")]
+
+    def summary(self) -> str:
+        return (f"wrote {self.root_layer} (version v{self.version:03d}: {self.version_layer}"
+                + (f", {self.usdz}" if self.usdz else "") + f"); preview fit error {self.preview_fit_error:.1%}")
+
 
 def publish(table_path: str | os.PathLike, name: str, out_dir: str | os.PathLike, version: int | None = None,
             usdz: bool = False, force: bool = False) -> Published:

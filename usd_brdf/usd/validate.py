@@ -36,6 +36,33 @@ class Finding:
         return f"{self.severity}: {self.where}: {self.rule}: {self.message}"
 
 
+@dataclass(frozen=True)
+class Validation:
+    """Every finding for one file; the verdict is ``fail`` with errors, ``warn`` with warnings."""
+
+    path: Path
+    findings: tuple[Finding, ...]
+
+    @property
+    def errors(self) -> int:
+        return sum(f.severity == "error" for f in self.findings)
+
+    @property
+    def verdict(self) -> str:
+        return "fail" if self.errors else ("warn" if self.findings else "pass")
+
+    def lines(self) -> list[str]:
+        return [f.line() for f in self.findings]
+
+    def summary(self) -> str:
+        return f"{self.path}: {self.errors} error(s), {len(self.findings) - self.errors} warning(s)"
+
+
+def validate_file(path: str | os.PathLike) -> Validation:
+    """:func:`validate`, as a stage result."""
+    return Validation(Path(path), tuple(validate(path)))
+
+
 def validate(path: str | os.PathLike) -> list[Finding]:
     """Every finding for the USD file at ``path`` (composed with payloads loaded)."""
     from pxr import Usd, UsdShade, UsdValidation

@@ -1,0 +1,7 @@
+"""``python -m usd_brdf.cli``: the ``usd-brdf`` command."""
+
+import sys
+
+from .main import main
+
+sys.exit(main())

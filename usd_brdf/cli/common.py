@@ -1,0 +1,105 @@
+"""What the command modules share: argument types, progress, and printing a result."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from ..errors import UsdBrdfError
+
+#: Seconds between progress lines when stderr is not a terminal (logs, CI).
+PROGRESS_EVERY_S = 10.0
+MAX_BANDS = 40
+
+
+def angle_pair(text: str) -> tuple[float, float]:
+    """``THETA,PHI`` in degrees -> radians; theta must lie in [0, 90]."""
+    try:
+        theta, phi = (float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected THETA,PHI in degrees, got {text!r}") from None
+    if not 0.0 <= theta <= 90.0:
+        raise argparse.ArgumentTypeError(f"theta = {theta} deg outside [0, 90]")
+    if not np.isfinite(phi):
+        raise argparse.ArgumentTypeError(f"phi = {phi} deg is not finite")
+    return np.radians(theta), np.radians(phi)
+
+
+def floats(text: str, n: int, what: str) -> tuple[float, ...]:
+    """``n`` comma-separated numbers for option ``what``."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != n:
+        raise UsdBrdfError(f"{what}: expected {n} comma-separated numbers, found {text!r}")
+    return values
+
+
+def host_port(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not port.isdigit():
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT, got {text!r}")
+    return host, int(port)
+
+
+def bands(text: str) -> tuple[float, ...]:
+    """``START:STOP:STEP`` in nm (STOP included) -> the band centres."""
+    try:
+        start, stop, step = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected START:STOP:STEP in nm, got {text!r}") from None
+    n = (stop - start) / step if step > 0 else -1
+    if not (360 <= start < stop <= 830 and 1 <= n < MAX_BANDS):
+        raise argparse.ArgumentTypeError(f"bands {text!r}: need 360 <= START < STOP <= 830 nm, STEP > 0 and "
+                                         f"at most {MAX_BANDS} bands (a reply line holds 4096 bytes)")
+    return tuple(float(start + k * step) for k in range(int(n + 1e-9) + 1))
+
+
+def energy_option(parser) -> None:
+    parser.add_argument("--energy", choices=("warn", "clamp"), default="warn",
+                        help="a directional albedo above 1.02: warn (default), or clamp the incident rows to 1 "
+                             "(recorded in the provenance)")
+
+
+def report(result, energy=None) -> None:
+    """Print a stage result: its notes, an energy line (a warning to stderr), then ``summary()``."""
+    note = energy if energy is not None else getattr(result, "energy", None)
+    for line in getattr(result, "notes", lambda: [])():
+        print(line)
+    if note is not None:
+        print(note.line, file=sys.stderr if note.is_warning else sys.stdout)
+    print(result.summary())
+
+
+class ProgressLines:
+    """A progress bar for logs: one line every ``PROGRESS_EVERY_S`` seconds and at the end."""
+
+    def __init__(self, total: int, desc: str, unit: str, initial: int = 0):
+        self.total, self.desc, self.unit, self.n = total, desc, unit, initial
+        self.start = self.last = time.monotonic()
+
+    def update(self, k: int = 1) -> None:
+        self.n += k
+        now = time.monotonic()
+        if now - self.last >= PROGRESS_EVERY_S or self.n >= self.total:
+            self.last = now
+            pct = 100.0 * self.n / max(self.total, 1)
+            print(f"{self.desc}: {self.n:,}/{self.total:,} {self.unit}s ({pct:.0f}%), {now - self.start:.0f} s",
+                  file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        pass
+
+
+def progress_bar(total: int, desc: str, unit: str, initial: int = 0):
+    """tqdm in a terminal, else :class:`ProgressLines`; both have ``update`` and ``close``."""
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        return tqdm(total=total, initial=initial, unit=unit, unit_scale=unit == "path", desc=desc,
+                    dynamic_ncols=True, file=sys.stderr)
+    return ProgressLines(total, desc, unit, initial)

@@ -1,0 +1,66 @@
+"""``usd-brdf render``: path-trace a USD stage to a linear EXR."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from ..errors import UsdBrdfError
+from .codes import ExitCode
+from .common import progress_bar
+
+
+def _overrides(items: list[str] | None) -> dict:
+    from ..models import get_model
+
+    overrides = {}
+    for item in items or []:
+        prim, _, name = item.partition("=")
+        if not prim or not name:
+            raise UsdBrdfError(f"--model: expected MATERIAL_PATH=MODEL, found {item!r}")
+        overrides[prim] = get_model(name)
+    return overrides
+
+
+def _bar(total: int):
+    return progress_bar(total, "render", "path")
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from ..render.files import render_to_file
+    from ..render.tracer import RenderSettings
+
+    width, height = args.res
+    settings = RenderSettings(width, height, args.spp, args.seed, args.max_depth, args.threads or os.cpu_count() or 1)
+    result = render_to_file(args.scene, args.out, settings, camera=args.camera, overrides=_overrides(args.model),
+                            aovs=[a for a in (args.aov or "").split(",") if a], ocio=args.ocio,
+                            render_context=args.render_context, display=args.display, display_name=args.display_name,
+                            view=args.view, progress_factory=_bar, scheduler=args.scheduler, workers=args.workers)
+    print(result.summary())
+    return ExitCode.OK
+
+
+def add(sub) -> None:
+    r = sub.add_parser("render", help="path-trace a USD stage to a linear EXR (OCIO scene_linear)")
+    r.add_argument("scene", help="the USD stage (payloads are loaded)")
+    r.add_argument("--out", required=True, help="the EXR to write (linear, working space, with metadata)")
+    r.add_argument("--camera", help="the UsdGeom.Camera prim path (default: the first found)")
+    r.add_argument("--res", nargs=2, type=int, default=(512, 512), metavar=("W", "H"))
+    r.add_argument("--spp", type=int, default=64, help="samples per pixel (default 64)")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--max-depth", type=int, default=8, help="maximum path length in bounces (default 8)")
+    r.add_argument("--display", help="also write this PNG through the OCIO display/view")
+    r.add_argument("--display-name", help="OCIO display for --display (default: the config's)")
+    r.add_argument("--view", help="OCIO view for --display (default: the display's)")
+    r.add_argument("--aov", help="comma-separated AOV layers in the EXR: albedo, normal, depth")
+    r.add_argument("--model", action="append", metavar="MATERIAL=MODEL",
+                   help="render a Material with an analytic model from usd_brdf.models (repeatable)")
+    r.add_argument("--render-context", choices=("usdBrdf", "universal"), default="usdBrdf",
+                   help="usdBrdf: measured shaders first (default); universal: every Material by its "
+                        "UsdPreviewSurface fallback, as a renderer without usd_brdf sees it")
+    r.add_argument("--ocio", help="OCIO config URI or path (default: $OCIO, else the pinned built-in)")
+    r.add_argument("--threads", type=int, help="threads on this machine (default: all cores)")
+    where = r.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="render on a local Dask cluster of N worker processes")
+    where.add_argument("--scheduler", help="render on an existing Dask scheduler (tcp://host:port)")
+    r.set_defaults(func=cmd_render)

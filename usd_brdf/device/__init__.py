@@ -1,0 +1,1 @@
+"""The reflectometer: the wire protocol, the driver, scan plans, acquisition and the simulator."""
