@@ -59,6 +59,41 @@ def bands(text: str) -> tuple[float, ...]:
     return tuple(float(start + k * step) for k in range(int(n + 1e-9) + 1))
 
 
+def count(text: str) -> int:
+    """A positive integer option (a limit)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def limit_option(parser, name: str, default: int, what: str) -> None:
+    """``--max-NAME N``: a reader's size limit, checked before anything is allocated."""
+    parser.add_argument(f"--max-{name}", type=count, default=default, metavar="N",
+                        help=f"refuse {what} beyond N before reading them (default {default:,})")
+
+
+def samples_limit(parser) -> None:
+    from ..raw.samples import MAX_SAMPLES
+
+    limit_option(parser, "samples", MAX_SAMPLES, "raw files declaring samples")
+
+
+def values_limit(parser) -> None:
+    from ..table.formats.exr import MAX_READ_VALUES
+
+    limit_option(parser, "values", MAX_READ_VALUES, "table files declaring values")
+
+
+def pixels_limit(parser) -> None:
+    from ..imageio import MAX_PIXELS
+
+    limit_option(parser, "pixels", MAX_PIXELS, "images declaring pixels")
+
+
 def energy_option(parser) -> None:
     parser.add_argument("--energy", choices=("warn", "clamp"), default="warn",
                         help="a directional albedo above 1.02: warn (default), or clamp the incident rows to 1 "

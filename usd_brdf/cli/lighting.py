@@ -6,14 +6,14 @@ import argparse
 
 from ..color.names import LINEAR_REC709
 from .codes import ExitCode
-from .common import floats, report
+from .common import floats, pixels_limit, report
 
 
 def cmd_merge(args: argparse.Namespace) -> int:
     from ..lighting.files import merge_bracket_file
 
     report(merge_bracket_file(args.bracket, args.out, times=args.times, color_space=args.colorspace,
-                              figures=args.figures))
+                              figures=args.figures, max_pixels=args.max_pixels))
     return ExitCode.OK
 
 
@@ -31,7 +31,8 @@ def cmd_unwrap(args: argparse.Namespace) -> int:
     if args.second:
         views.append(_view(args.second, args.second_center, args.second_radius, args.second_view_dir))
     report(unwrap_probe_file(views, args.out, width=args.width, reflectance=args.reflectance,
-                             color_space=args.colorspace, mask_out=args.mask_out, figure=args.figure))
+                             color_space=args.colorspace, mask_out=args.mask_out, figure=args.figure,
+                             max_pixels=args.max_pixels))
     return ExitCode.OK
 
 
@@ -40,7 +41,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
     report(calibrate_plate_file(args.plate, args.out, grey=floats(args.grey, 4, "--grey") if args.grey else None,
                                 chart=floats(args.chart, 4, "--chart") if args.chart else None,
-                                chart_name=args.chart_name, plate_colorspace=args.plate_colorspace, ocio=args.ocio))
+                                chart_name=args.chart_name, plate_colorspace=args.plate_colorspace, ocio=args.ocio,
+                                max_pixels=args.max_pixels))
     return ExitCode.OK
 
 
@@ -55,6 +57,7 @@ def add(sub) -> None:
     m.add_argument("--out", required=True, help="the HDR EXR")
     m.add_argument("--colorspace", default=LINEAR_REC709, help="OCIO colour space of the result's primaries")
     m.add_argument("--figures", help="also write response.png and exposures.png into this folder")
+    pixels_limit(m)
     m.set_defaults(func=cmd_merge)
     u = ps.add_parser("unwrap", help="unwrap a mirror-ball HDR into a UsdLux lat-long probe")
     u.add_argument("ball", help="the mirror-ball HDR image (linear)")
@@ -71,6 +74,7 @@ def add(sub) -> None:
     u.add_argument("--colorspace", default=LINEAR_REC709, help="OCIO colour space of the probe")
     u.add_argument("--mask-out", help="also write the mask of directions seen (PNG, white = seen)")
     u.add_argument("--figure", help="also write a PNG of the probe with the filled directions outlined")
+    pixels_limit(u)
     u.set_defaults(func=cmd_unwrap)
 
     p = sub.add_parser("plate", help="bring a photograph (plate) to scene-linear colour")
@@ -86,4 +90,5 @@ def add(sub) -> None:
                                               "8/16-bit files, else its metadata)")
     c.add_argument("--ocio", help="OCIO config URI or path")
     c.add_argument("--out", required=True, help="the calibrated plate (linear EXR, working space)")
+    pixels_limit(c)
     c.set_defaults(func=cmd_calibrate)

@@ -6,14 +6,15 @@ import argparse
 import sys
 
 from .codes import ExitCode
-from .common import energy_option
+from .common import energy_option, samples_limit
 
 
 def cmd_resample(args: argparse.Namespace) -> int:
     from ..resample.files import resample_file
 
     result = resample_file(args.file, args.grid, args.out, method=args.method, radius=args.radius,
-                           workers=args.workers, isotropic=args.isotropic, energy=args.energy)
+                           workers=args.workers, isotropic=args.isotropic, energy=args.energy,
+                           max_samples=args.max_samples)
     _print(result)
     return ExitCode.OK
 
@@ -44,4 +45,5 @@ def add(sub) -> None:
                         "half of the outgoing hemisphere)")
     energy_option(r)
     r.add_argument("--workers", type=int, default=None, help="threads (default: all cores)")
+    samples_limit(r)
     r.set_defaults(func=cmd_resample)

@@ -6,14 +6,14 @@ import argparse
 import json
 
 from .codes import ExitCode
-from .common import angle_pair, energy_option, report
+from .common import angle_pair, energy_option, report, values_limit
 
 
 def cmd_info(args: argparse.Namespace) -> int:
     from ..table.formats import format_of, read_table
     from ..table.summary import format_summary, summarize
 
-    summary = summarize(read_table(args.file), albedo=not args.no_albedo)
+    summary = summarize(read_table(args.file, max_values=args.max_values), albedo=not args.no_albedo)
     if args.json:
         print(json.dumps({"file": str(args.file), "format": format_of(args.file), **summary}, indent=2))
     else:
@@ -25,7 +25,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
     from ..table.files import convert_file
 
     report(convert_file(args.input, args.output, reciprocal=args.reciprocal, isotropize=args.isotropize,
-                        energy=args.energy))
+                        energy=args.energy, max_values=args.max_values))
     return ExitCode.OK
 
 
@@ -33,7 +33,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from ..frames import spherical_to_direction
     from ..table.formats import read_table
 
-    table = read_table(args.file)
+    table = read_table(args.file, max_values=args.max_values)
     wi, wo = spherical_to_direction(*args.wi), spherical_to_direction(*args.wo)
     f = table.eval(wi, wo)[0]
     line = "f = " + "  ".join(f"{c} {v:.6g}" for c, v in zip(table.channels, f)) + " 1/sr (no cosine)"
@@ -51,6 +51,7 @@ def add(sub) -> None:
     info.add_argument("file")
     info.add_argument("--json", action="store_true", help="print the summary as JSON")
     info.add_argument("--no-albedo", action="store_true", help="skip the directional-albedo integration")
+    values_limit(info)
     info.set_defaults(func=cmd_info)
 
     conv = tsub.add_parser("convert", help="convert between .exr, .binary (MERL) and .mbsdf by extension")
@@ -61,6 +62,7 @@ def add(sub) -> None:
     conv.add_argument("--isotropize", action="store_true",
                       help="write an anisotropic table's azimuthal average to an isotropic format (MERL, .mbsdf)")
     energy_option(conv)
+    values_limit(conv)
     conv.set_defaults(func=cmd_convert)
 
     ev = tsub.add_parser("eval", help="evaluate f(wi, wo) at one pair of directions")
@@ -69,4 +71,5 @@ def add(sub) -> None:
                     help="incident direction (toward the light), degrees")
     ev.add_argument("--wo", type=angle_pair, required=True, metavar="THETA,PHI",
                     help="outgoing direction (toward the camera), degrees")
+    values_limit(ev)
     ev.set_defaults(func=cmd_eval)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..color.ocio import working_space
-from ..imageio import write_image
+from ..imageio import MAX_PIXELS, write_image
 from ..lighting.headers import PLATE, linear_rgb
 from ..lighting.plate import CHART, apply, calibrate_chart, calibrate_grey
 from .images import load_image
@@ -35,14 +35,15 @@ class CalibratedPlate:
 def calibrate_plate_file(plate: str | os.PathLike, out: str | os.PathLike,
                          grey: tuple[float, float, float, float] | None = None,
                          chart: tuple[float, float, float, float] | None = None, chart_name: str = CHART,
-                         plate_colorspace: str | None = None, ocio: str | None = None) -> CalibratedPlate:
+                         plate_colorspace: str | None = None, ocio: str | None = None,
+                         max_pixels: int = MAX_PIXELS) -> CalibratedPlate:
     """Calibrate ``plate`` by the grey card or the chart in rectangle ``x, y, w, h`` (pixels)."""
     import OpenImageIO as oiio
 
     if (grey is None) == (chart is None):
         raise ValueError("give exactly one of grey and chart")
     working = working_space(ocio)
-    image = load_image(plate, "plate", plate_colorspace, ocio)
+    image = load_image(plate, "plate", plate_colorspace, ocio, max_pixels=max_pixels)
     pixels = image.pixels
     if grey is not None:
         calibration = calibrate_grey(pixels, grey)

@@ -16,7 +16,7 @@ import numpy as np
 from ..atomic import write_files_atomic
 from ..outputs import refuse_inputs
 from ..raw import Flag, read_raw_npz
-from ..raw.samples import raw_npz_bytes
+from ..raw.samples import MAX_SAMPLES, raw_npz_bytes
 from .edits import EditList, apply_edits, edits_bytes, read_edits
 
 
@@ -44,7 +44,7 @@ def edits_path_for(out: str | os.PathLike) -> Path:
 
 
 def clean_file(raw: str | os.PathLike, out: str | os.PathLike, edits: str | os.PathLike | None = None,
-               auto: bool = True, author: str | None = None) -> Cleaned:
+               auto: bool = True, author: str | None = None, max_samples: int = MAX_SAMPLES) -> Cleaned:
     """Flag ``raw``'s outliers into ``out`` (and its edit list); see the module docstring.
 
     ``edits`` is a manual edit list applied after the automatic detection (which is put
@@ -53,7 +53,7 @@ def clean_file(raw: str | os.PathLike, out: str | os.PathLike, edits: str | os.P
     out = Path(out)
     edits_out = edits_path_for(out)
     refuse_inputs([("--out", out), ("the edit list written beside --out", edits_out)], [raw, edits])
-    samples = read_raw_npz(raw)
+    samples = read_raw_npz(raw, max_samples=max_samples)
     manual = read_edits(edits) if edits else EditList()
     ops = EditList(list(manual.operations))
     if auto and not ops.has_auto():

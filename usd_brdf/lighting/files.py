@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..color.names import LINEAR_REC709
-from ..imageio import read_rgb, write_image
+from ..imageio import MAX_PIXELS, read_rgb, write_image
 from . import LightingError
 from .hdr import merge, read_bracket
 from .headers import BRACKET, PROBE, linear_rgb, probe_record
@@ -38,8 +38,16 @@ class MergedBracket:
         return f"wrote {self.out}: {self.detail()}"
 
 
+def _finite_radiance(image: np.ndarray, what: str) -> None:
+    """Refuse to write radiance that is not finite and non-negative (a bad time or exposure)."""
+    bad = ~np.isfinite(image) | (image < 0)
+    if bad.any():
+        raise LightingError(f"{what}: {int(bad.sum())} values not finite or negative; nothing written")
+
+
 def merge_bracket_file(bracket: list[str | os.PathLike], out: str | os.PathLike, times: str | os.PathLike | None = None,
-                       color_space: str = LINEAR_REC709, figures: str | os.PathLike | None = None) -> MergedBracket:
+                       color_space: str = LINEAR_REC709, figures: str | os.PathLike | None = None,
+                       max_pixels: int | None = None) -> MergedBracket:
     """Merge bracketed exposures into one linear HDR EXR (``usdBrdf:bracket`` header).
 
     ``times`` is a times file (``file seconds`` or ``seconds`` per line; default EXIF);
@@ -47,8 +55,9 @@ def merge_bracket_file(bracket: list[str | os.PathLike], out: str | os.PathLike,
     """
     import OpenImageIO as oiio
 
-    b = read_bracket(bracket, times)
+    b = read_bracket(bracket, times, max_pixels)
     merged = merge(b)
+    _finite_radiance(merged.radiance, f"{out}: the merged bracket")
     record = {"files": [Path(f).name for f in b.paths], "times_s": b.times.tolist(), "bits": b.bits,
               "clipped_fraction": merged.clipped,
               "response": None if merged.response is None else merged.response.tolist()}
@@ -102,9 +111,12 @@ def _ball(image: np.ndarray, view: BallView, found: list[str]) -> Ball:
     return Ball(view.center, float(view.radius), view.view_dir)
 
 
+MAX_WIDTH = 16384
+
+
 def unwrap_probe_file(views: list[BallView], out: str | os.PathLike, width: int = 1024, reflectance: float = 1.0,
                       color_space: str = LINEAR_REC709, mask_out: str | os.PathLike | None = None,
-                      figure: str | os.PathLike | None = None) -> UnwrappedProbe:
+                      figure: str | os.PathLike | None = None, max_pixels: int | None = None) -> UnwrappedProbe:
     """Unwrap one or two mirror-ball HDRs into a UsdLux lat-long probe (``usdBrdf:probe``).
 
     A second view, shot from another direction, fills the first one's blind spot; the
@@ -112,10 +124,16 @@ def unwrap_probe_file(views: list[BallView], out: str | os.PathLike, width: int 
     """
     import OpenImageIO as oiio
 
+    if not (isinstance(width, int) and 8 <= width <= MAX_WIDTH and width % 2 == 0):
+        raise LightingError(f"--width: expected an even number of pixels from 8 to {MAX_WIDTH}, found {width}")
+    if not 0.0 < reflectance <= 1.0:
+        raise LightingError(f"--reflectance: expected 0 < R <= 1, found {reflectance}")
     found: list[str] = []
     parts = []
     for k, view in enumerate(views):
-        photo, _ = read_rgb(view.path, "mirror-ball image" if k == 0 else "second mirror-ball image", LightingError)
+        photo, _ = read_rgb(view.path, "mirror-ball image" if k == 0 else "second mirror-ball image", LightingError,
+                            max_pixels or MAX_PIXELS)
+        _finite_radiance(photo, str(view.path))
         parts.append(unwrap(photo, _ball(photo, view, found), width, reflectance=reflectance))
     result = merge_views(parts) if len(parts) > 1 else parts[0]
     probe = fill(result)

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..readers import read_regular_text
 from . import LightingError
 
 CLIP_MARGIN = 2.0 / 255.0
@@ -53,13 +54,16 @@ class Merged:
     times: np.ndarray
 
 
+#: Exposure times outside this range (seconds) are not a camera's: 1/10,000,000 s to a day.
+TIME_RANGE_S = (1e-7, 86400.0)
+MAX_TIMES_BYTES = 1 << 20
+
+
 def read_times(path: str | os.PathLike, files: list[str]) -> np.ndarray:
     """Exposure times from a list file: ``file seconds`` or ``seconds`` per line (fractions allowed)."""
     path = Path(path)
-    try:
-        lines = [ln.split("#")[0].strip() for ln in path.read_text().splitlines()]
-    except FileNotFoundError:
-        raise LightingError(f"{path}: exposure-time list not found") from None
+    text = read_regular_text(path, "exposure-time list", LightingError, MAX_TIMES_BYTES)
+    lines = [ln.split("#")[0].strip() for ln in text.splitlines()]
     rows = [ln.split() for ln in lines if ln]
     by_name = {r[0]: r[1] for r in rows if len(r) == 2}
     values = []
@@ -80,28 +84,37 @@ def _seconds(text: str, where: str) -> float:
             value = float(text)
     except (ValueError, ZeroDivisionError):
         raise LightingError(f"{where}: exposure time {text!r} is not a number of seconds") from None
-    if not value > 0:
-        raise LightingError(f"{where}: exposure time must be > 0, found {text}")
+    lo, hi = TIME_RANGE_S
+    if not lo <= value <= hi:
+        raise LightingError(f"{where}: exposure time {text} s outside {lo:g} to {hi:g} s")
     return value
 
 
-def read_bracket(files: list[str | os.PathLike], times_file: str | os.PathLike | None = None) -> Bracket:
-    """The bracket's images (checked: same size, same kind) and exposure times."""
+def read_bracket(files: list[str | os.PathLike], times_file: str | os.PathLike | None = None,
+                 max_pixels: int | None = None) -> Bracket:
+    """The bracket's images (checked: distinct files, same size, same kind) and exposure times
+    (from ``times_file``, else EXIF; each within :data:`TIME_RANGE_S`, all different)."""
     import OpenImageIO as oiio
 
-    from ..imageio import read_rgb
+    from ..imageio import MAX_PIXELS, read_rgb
 
     if len(files) < 2:
         raise LightingError(f"a bracket needs at least 2 exposures, found {len(files)}")
+    seen = {}
+    for f in files:
+        key = os.path.realpath(f)
+        if key in seen:
+            raise LightingError(f"{f}: given twice in the bracket (also as {seen[key]})")
+        seen[key] = f
     images, exif_times, kinds = [], [], set()
     for f in files:
-        pixels, spec = read_rgb(f, "bracket exposure", LightingError)
+        pixels, spec = read_rgb(f, "bracket exposure", LightingError, max_pixels or MAX_PIXELS)
         bits = 8 if spec.format in (oiio.UINT8, oiio.INT8) else 16 if spec.format in (oiio.UINT16, oiio.INT16) \
             else 32
         kinds.add(bits)
         images.append(pixels)
         t = spec.getattribute("ExposureTime") or spec.getattribute("Exif:ExposureTime")
-        exif_times.append(float(t) if t else None)
+        exif_times.append(_seconds(str(t), f"{f}: EXIF ExposureTime") if t else None)
     if len(kinds) != 1:
         raise LightingError(f"bracket mixes bit depths {sorted(kinds)}: {', '.join(map(str, files))}")
     shapes = {im.shape for im in images}

@@ -9,8 +9,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from .csv_io import read_raw_csv, write_raw_csv
-from .samples import read_raw_npz, write_raw_npz
+from .csv_io import MAX_CSV_BYTES, MAX_ROWS, read_raw_csv, write_raw_csv
+from .samples import MAX_SAMPLES, read_raw_npz, write_raw_npz
 from .spectral import samples_to_rgb
 
 
@@ -32,10 +32,11 @@ class RawWritten:
 
 def import_csv_file(csv: str | os.PathLike, out: str | os.PathLike, radians: bool = False,
                     color_space: str | None = None, material: str | None = None,
-                    to_rgb: str | None = None) -> RawWritten:
+                    to_rgb: str | None = None, max_rows: int = MAX_ROWS, max_bytes: int = MAX_CSV_BYTES) -> RawWritten:
     """A CSV of raw samples (docs/raw-format.md) to a RawSamples ``.npz``; spectral columns
     folded to RGB in ``to_rgb`` when given."""
-    samples = read_raw_csv(csv, radians=radians, color_space=color_space, material=material)
+    samples = read_raw_csv(csv, radians=radians, color_space=color_space, material=material, max_bytes=max_bytes,
+                           max_rows=max_rows)
     if to_rgb:
         samples = samples_to_rgb(samples, to_rgb)
     write_raw_npz(samples, out)
@@ -51,16 +52,18 @@ class CsvWritten:
         return f"wrote {self.out}: {self.samples} samples"
 
 
-def export_csv_file(raw: str | os.PathLike, out: str | os.PathLike, radians: bool = False) -> CsvWritten:
+def export_csv_file(raw: str | os.PathLike, out: str | os.PathLike, radians: bool = False,
+                    max_samples: int = MAX_SAMPLES) -> CsvWritten:
     """A RawSamples ``.npz`` to CSV (degrees unless ``radians``)."""
-    samples = read_raw_npz(raw)
+    samples = read_raw_npz(raw, max_samples=max_samples)
     write_raw_csv(samples, out, radians=radians)
     return CsvWritten(Path(out), len(samples))
 
 
-def to_rgb_file(raw: str | os.PathLike, out: str | os.PathLike, color_space: str) -> RawWritten:
+def to_rgb_file(raw: str | os.PathLike, out: str | os.PathLike, color_space: str,
+                max_samples: int = MAX_SAMPLES) -> RawWritten:
     """Spectral samples (``400nm, ...`` channels) folded to R, G, B in ``color_space``."""
-    samples = samples_to_rgb(read_raw_npz(raw), color_space)
+    samples = samples_to_rgb(read_raw_npz(raw, max_samples=max_samples), color_space)
     write_raw_npz(samples, out)
     lam = samples.provenance["spectral_source"]["wavelengths_nm"]
     return RawWritten(Path(out), len(samples), tuple(samples.channels), samples.color_space,

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..raw import read_raw_npz
+from ..raw.samples import MAX_SAMPLES
 from ..table.files import EnergyNote, apply_energy
 from ..table.formats import write_table
 from .grid import parse_grid
@@ -65,14 +66,14 @@ def file_sha256(path: str | os.PathLike) -> str:
 
 def resample_file(raw: str | os.PathLike, grid: str, out: str | os.PathLike, method: str = "nurbs",
                   radius: str = "log", workers: int | None = None, isotropic: str = "auto",
-                  energy: str = "warn", progress=None) -> Resampled:
+                  energy: str = "warn", progress=None, max_samples: int = MAX_SAMPLES) -> Resampled:
     """Resample ``raw`` (RawSamples .npz) onto ``grid`` into the table file ``out``.
 
     ``grid`` is the CLI's text (``theta_i=0:80:5,...`` in degrees, or a TOML file);
     the other arguments are :func:`usd_brdf.resample.resample`'s and the energy rule
     of :func:`usd_brdf.table.files.apply_energy`.
     """
-    samples = read_raw_npz(raw)
+    samples = read_raw_npz(raw, max_samples=max_samples)
     parameterization, axes = parse_grid(grid)
     table = resample(samples, parameterization, axes, method=method, radius=radius, workers=workers,
                      progress=progress, where=str(raw), isotropic=isotropic)

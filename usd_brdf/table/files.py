@@ -15,6 +15,7 @@ from pathlib import Path
 from .brdf_table import BrdfTable
 from .energy import check_energy, clamp_energy
 from .formats import ISOTROPIC_FORMATS, format_of, read_table, refuse_isotropizing, write_table
+from .formats.exr import MAX_READ_VALUES
 
 ENERGY_MODES = ("warn", "clamp")
 
@@ -65,14 +66,14 @@ class Converted:
 
 
 def convert_file(source: str | os.PathLike, output: str | os.PathLike, reciprocal: bool = False,
-                 isotropize: bool = False, energy: str = "warn") -> Converted:
+                 isotropize: bool = False, energy: str = "warn", max_values: int = MAX_READ_VALUES) -> Converted:
     """Convert a table file by extension (.exr, .binary, .mbsdf).
 
     An anisotropic table is refused by the isotropic formats unless ``isotropize``
     (the message states the loss); ``reciprocal`` stores ``(f(wi,wo) + f(wo,wi))/2``.
     """
     fmt = format_of(output)  # an unknown extension fails before anything is read
-    table = read_table(source)
+    table = read_table(source, max_values=max_values)
     reciprocity = None
     if reciprocal:
         table = table.reciprocal()
