@@ -158,3 +158,18 @@ def test_the_html_report_opens_without_errors_and_its_images_load(capsys, tmp_pa
     assert len(loaded) == 5 and all(loaded)
     assert clip == "inset(0px 80% 0px 0px)" or clip == "inset(0 80% 0 0)"
     assert verdict in ("PASS", "WARN", "FAIL") and rows == 3                  # header + frame + c
+
+
+def test_the_typed_report_is_what_report_json_holds(tmp_path, frame):
+    """compare returns an ApprovalReport; report.json is written from it and reads back equal."""
+    from usd_brdf.compare.approval_report import ApprovalReport
+    from usd_brdf.compare.compare import compare
+
+    _, pixels, cg = frame
+    photo = _exr(tmp_path / "photo.exr", pixels * 1.1, LIN)
+    report = compare(cg, photo, tmp_path / "r", rois=["centre=100,50,120,100"], exposure_match="centre")
+    back = ApprovalReport.read(tmp_path / "r" / "report.json")
+    assert back.verdict == report.verdict and back.regions.keys() == {"frame", "centre"}
+    assert back.frame.metrics == report.frame.metrics and back.exposure_match == report.exposure_match
+    assert back.images == report.images and set(report.images) >= {"cg", "photo", "flip"}
+    assert report.region_lines()[0].startswith(f"frame: {report.frame.verdict}: FLIP mean")

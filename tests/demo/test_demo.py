@@ -83,9 +83,12 @@ def test_the_front_page_says_so_when_the_point_is_not_shown(tmp_path, summary):
 def test_the_point_needs_a_pass_and_both_ratios(verdict, flip, de, holds):
     from usd_brdf.demo.steps import the_point
 
+    from usd_brdf.compare.approval_report import ApprovalReport, Exposure, Metrics, RegionResult
+
     def report(v, f, d):
-        return {"verdict": v, "regions": {"frame": {"metrics": {"flip_mean": f, "flip_p95": 2 * f, "de2000_mean": d,
-                                                                "de2000_p95": 2 * d, "luminance": 0.0}}}}
+        frame = RegionResult(100, None, v, (), Metrics(f, 2 * f, d, 2 * d, 0.0), {}, {})
+        return ApprovalReport("t", v, {}, "ACEScg", "ocio://", "sRGB", "SDR", Exposure("frame"), None,
+                              {"frame": frame}, {}, {}, "0", {}, "now")
 
     ctx = type("Ctx", (), {})()
     ctx.values = {"measured": report(verdict, flip[0], de[0]), "plastic": report("fail", flip[1], de[1]),
