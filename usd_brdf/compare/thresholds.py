@@ -23,6 +23,7 @@ from pathlib import Path
 
 from ..readers import finite_number, read_toml
 from . import CompareError
+from .verdicts import ORDER
 
 METRICS = ("flip_mean", "flip_p95", "de2000_mean", "de2000_p95", "luminance")
 DEFAULTS = {
@@ -32,7 +33,6 @@ DEFAULTS = {
     "de2000_p95": {"warn": 5.0, "fail": 10.0},
     "luminance": {"warn": 0.05, "fail": 0.15},
 }
-ORDER = {"pass": 0, "warn": 1, "fail": 2}
 #: The largest thresholds file read, in bytes (1 MiB); ``max_bytes`` raises it.
 MAX_THRESHOLDS_BYTES = 1 << 20
 

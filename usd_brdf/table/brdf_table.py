@@ -26,7 +26,7 @@ import numpy as np
 from ..color.names import LINEAR_REC709
 from ..errors import TableError
 from ..frames import spherical_to_direction
-from ..hemisphere import directional_albedo
+from ..hemisphere import cosine_hemisphere, directional_albedo
 from . import lookup
 from .parameterization import Parameterization, get_parameterization
 
@@ -427,10 +427,8 @@ def _direction_pairs(wi, wo) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _cosine_directions(rng: np.random.Generator, n: int) -> np.ndarray:
-    u1, u2 = rng.random(n), rng.random(n)
-    r = np.sqrt(u1)
-    phi = 2.0 * np.pi * u2
-    return np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(1.0 - u1, 0.0))], axis=-1)
+    u1 = rng.random(n)
+    return cosine_hemisphere(u1, rng.random(n))
 
 
 def check_axis(axis: Axis, domain) -> None:

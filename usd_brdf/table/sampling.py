@@ -20,10 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..color.luminance import LUMA_REC709
 from ..frames import rotate_about_normal
 
 ISOTROPIC = ("incidentOutgoingIsotropic", "halfDifferenceIsotropic")
-LUMA = np.array([0.2126, 0.7152, 0.0722])
 UNIFORM_FLOOR = 1e-3            # a share of each cell's weight spread uniformly: no cell has zero density
 
 
@@ -56,7 +56,7 @@ class TableSampler:
             for po in phi_o:
                 wo = np.array([np.sin(to) * np.cos(po), np.sin(to) * np.sin(po), np.cos(to)])
                 f = table.eval(wi, np.broadcast_to(wo, wi.shape)).astype(np.float64)
-                lum = np.maximum(f @ LUMA if f.shape[1] == 3 else f.mean(axis=1), 0.0)
+                lum = np.maximum(f @ LUMA_REC709 if f.shape[1] == 3 else f.mean(axis=1), 0.0)
                 w = (lum * np.cos(tc).ravel()).reshape(n_theta, n_phi) * omega[:, None]
                 total = w.sum()
                 uniform = omega[:, None] * np.ones((1, n_phi)) / (omega.sum() * n_phi)

@@ -46,7 +46,6 @@ MAX_CHANNELS = 1024
 MAX_ATTRIBUTE_CHARS = 1 << 24
 #: The longest colour-space name (OCIO names are a few dozen characters).
 MAX_COLORSPACE_CHARS = 256
-_KEYS = ("formatVersion", "parameterization", "axes", "channels", "colorSpace", "units", "provenance")
 
 
 # --- layout ------------------------------------------------------------------------
