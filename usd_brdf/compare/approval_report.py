@@ -37,12 +37,13 @@ class RegionResult:
     flip: dict               # stats of the FLIP map in the region (mean, p50, p95, max ...)
     de2000: dict
 
-    def line(self, name: str) -> str:
-        """The console line for this region."""
+    def line(self, name: str, matched: bool = False) -> str:
+        """The console line for this region (``matched``: the exposure was matched on it)."""
         m = self.metrics
         why = f" ({'; '.join(self.reasons)})" if self.reasons else ""
+        lum = "matched" if matched else f"{m.luminance:+.2%}"
         return (f"{name}: {self.verdict}: FLIP mean {m.flip_mean:.4f} p95 {m.flip_p95:.4f}, dE00 mean "
-                f"{m.de2000_mean:.3f} p95 {m.de2000_p95:.3f}, luminance {m.luminance:+.2%}{why}")
+                f"{m.de2000_mean:.3f} p95 {m.de2000_p95:.3f}, luminance {lum}{why}")
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,7 @@ class ApprovalReport:
         return self.regions["frame"]
 
     def region_lines(self) -> list[str]:
-        return [r.line(name) for name, r in self.regions.items()]
+        return [r.line(name, name == self.exposure_match.region) for name, r in self.regions.items()]
 
     def to_json(self) -> dict:
         return asdict(self)

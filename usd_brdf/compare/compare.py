@@ -29,7 +29,7 @@ from .images import load_image
 from .metrics import delta_e_2000_map, flip_map, relative_luminance_error, stats
 from .regions import build_regions, load_mask
 from .approval_report import ApprovalReport, Exposure, Metrics, RegionResult
-from .report import magma, write_html, write_json, write_png
+from .report import magma, outline, write_html, write_json, write_png
 from .thresholds import judge, limits_for, load_thresholds
 from .verdicts import worst
 #: What a report folder holds (an older one, without the marker, is recognised by it).
@@ -117,7 +117,7 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
         timings_s=clock.laps,
         created=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     )
-    report = _write_folder(Path(out_dir), report, cg_disp, photo_disp, f_map)
+    report = _write_folder(Path(out_dir), report, cg_disp, photo_disp, f_map, regions)
     clock.lap("report")
     return report
 
@@ -136,14 +136,18 @@ class _Clock:
         self._last = now
 
 
-def _write_folder(out: Path, report: ApprovalReport, cg_disp, photo_disp, f_map) -> ApprovalReport:
+def _write_folder(out: Path, report: ApprovalReport, cg_disp, photo_disp, f_map, regions) -> ApprovalReport:
     staging = staging_dir(out)
     try:
         images = {"cg": staging / "cg.png", "photo": staging / "photo.png", "flip": staging / "flip.png",
                   "side_by_side": staging / "side_by_side.png"}
         write_png(images["cg"], cg_disp)
         write_png(images["photo"], photo_disp)
-        write_png(images["flip"], magma(f_map))
+        heat = magma(f_map)
+        for region in regions:                     # the judged region (frame, within the mask) and every ROI
+            if region.rect is not None or not region.mask.all():
+                heat = outline(heat, region.mask)
+        write_png(images["flip"], heat)
         gap = np.full((cg_disp.shape[0], 8, 3), 0.1, np.float32)
         write_png(images["side_by_side"], np.concatenate([cg_disp, gap, photo_disp], axis=1))
         report = replace(report, images={k: v.name for k, v in images.items()})

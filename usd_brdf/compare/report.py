@@ -32,10 +32,32 @@ def write_png(path: Path, rgb01: np.ndarray) -> None:
 
 def magma(values: np.ndarray) -> np.ndarray:
     """A FLIP map (H, W) in [0, 1] as magma colours (H, W, 3) in [0, 1] (matplotlib's colormap)."""
+    return _magma_lut()[np.clip(np.round(values * 255.0), 0, 255).astype(np.int64)]
+
+
+def _magma_lut() -> np.ndarray:
     from matplotlib import colormaps
 
-    lut = colormaps["magma"](np.linspace(0.0, 1.0, 256))[:, :3]
-    return lut[np.clip(np.round(values * 255.0), 0, 255).astype(np.int64)]
+    return colormaps["magma"](np.linspace(0.0, 1.0, 256))[:, :3]
+
+
+def outline(rgb: np.ndarray, mask: np.ndarray, colour=(0.0, 1.0, 1.0)) -> np.ndarray:
+    """``rgb`` with the boundary pixels of ``mask`` (inside pixels with an outside 4-neighbour) drawn in ``colour``."""
+    inside = np.pad(mask, 1, constant_values=False)
+    edge = mask & ~(inside[:-2, 1:-1] & inside[2:, 1:-1] & inside[1:-1, :-2] & inside[1:-1, 2:])
+    out = np.array(rgb, copy=True)
+    out[edge] = colour
+    return out
+
+
+def _colour_bar() -> str:
+    """The magma scale as a CSS gradient with its ticks, for the FLIP map."""
+    stops = ", ".join(f"rgb({int(r * 255)},{int(g * 255)},{int(b * 255)}) {k / 8:.0%}"
+                      for k, (r, g, b) in enumerate(_magma_lut()[::32].tolist() + [_magma_lut()[-1].tolist()]))
+    ticks = "".join(f"<span>{t:g}</span>" for t in (0.0, 0.25, 0.5, 0.75, 1.0))
+    return (f"<div class='bar' style='background: linear-gradient(to right, {stops})'></div>"
+            f"<div class='ticks'>{ticks}</div><p class='note'>FLIP error, 0 (identical) to 1; the judged region "
+            "is outlined in cyan.</p>")
 
 
 def write_json(path: Path, report: dict) -> None:
@@ -50,6 +72,13 @@ def _fmt(v) -> str:
     return f"{v:.4g}" if isinstance(v, float) else html.escape(str(v))
 
 
+def _luminance(report: ApprovalReport, region: str, value: float) -> str:
+    """The luminance error, or "matched" where the exposure match made it zero by construction."""
+    if report.exposure_match.region == region:
+        return f"matched ({report.exposure_match.stops:+.2f} stops)"
+    return f"{value * 100:+.2f}%"
+
+
 def write_html(path: Path, report: ApprovalReport, images: dict[str, Path]) -> None:
     e = html.escape
     rows = []
@@ -59,7 +88,7 @@ def write_html(path: Path, report: ApprovalReport, images: dict[str, Path]) -> N
         rows.append(
             f"<tr><td>{e(name)}</td><td>{region.pixels}</td><td>{_fmt(m.flip_mean)}</td>"
             f"<td>{_fmt(m.flip_p95)}</td><td>{_fmt(m.de2000_mean)}</td><td>{_fmt(m.de2000_p95)}</td>"
-            f"<td>{m.luminance * 100:+.2f}%</td>"
+            f"<td>{_luminance(report, name, m.luminance)}</td>"
             f"<td style='color:{colour};font-weight:bold'>{e(region.verdict)}</td>"
             f"<td>{e('; '.join(region.reasons) or '-')}</td></tr>")
     inputs = []
@@ -79,6 +108,8 @@ h1 span {{ color: {VERDICT_COLOUR[verdict]}; }}
 .pair {{ display: flex; gap: 12px; flex-wrap: wrap; }} .pair figure {{ margin: 0; flex: 1 1 45%; }}
 img {{ max-width: 100%; display: block; }} .pair img, .wipe img, #flip {{ width: 100%; image-rendering: pixelated; }} figcaption {{ font-size: 13px; color: #aaa; padding: 4px 0; }}
 .wipe {{ position: relative; display: block; width: min(100%, 1200px); }} #flip {{ max-width: 1200px; }}
+.bar {{ width: min(100%, 600px); height: 14px; margin-top: 8px; }} .note {{ font-size: 13px; color: #aaa; }}
+.ticks {{ width: min(100%, 600px); display: flex; justify-content: space-between; font-size: 12px; color: #ccc; }}
 .wipe img.top {{ position: absolute; left: 0; top: 0; clip-path: inset(0 50% 0 0); }}
 .wipe .edge {{ position: absolute; top: 0; bottom: 0; left: 50%; width: 2px; background: #fff; }}
 table {{ border-collapse: collapse; margin: 8px 0 20px; }} td, th {{ border: 1px solid #444; padding: 4px 8px; }}
@@ -97,6 +128,7 @@ OCIO config <code>{e(report.ocio_config)}</code>; exposure match: {e(str(exposur
 <p><label>CG | photo <input id="wipe-slider" type="range" min="0" max="100" value="50"></label></p>
 <h2>FLIP error (magma, 0 to 1)</h2>
 <img id="flip" alt="FLIP heat map" src="{_data_uri(images['flip'])}">
+{_colour_bar()}
 <h2>Metrics</h2>
 <table id="metrics"><tr><th>region</th><th>pixels</th><th>FLIP mean</th><th>FLIP p95</th><th>&Delta;E00 mean</th>
 <th>&Delta;E00 p95</th><th>luminance</th><th>verdict</th><th>why</th></tr>{''.join(rows)}</table>

@@ -22,10 +22,12 @@ def _e(text) -> str:
 def _metrics_table(point: dict) -> str:
     rows = []
     for key, label in (("flip_mean", "FLIP mean"), ("flip_p95", "FLIP p95"), ("de2000_mean", "CIEDE2000 mean"),
-                       ("de2000_p95", "CIEDE2000 p95"), ("luminance", "luminance error")):
+                       ("de2000_p95", "CIEDE2000 p95"), ("exposure_stops", "exposure match (stops)")):
+        if key not in point["measured"]:
+            continue
         m, p = point["measured"][key], point["plastic"][key]
         ratio = point["ratios"].get(key)
-        fmt = (lambda v: f"{v:+.2%}") if key == "luminance" else (lambda v: f"{v:.4f}")
+        fmt = (lambda v: f"{v:+.3f}") if key == "exposure_stops" else (lambda v: f"{v:.4f}")
         rows.append(f"<tr><td>{label}</td><td>{fmt(m)}</td><td>{fmt(p)}</td>"
                     f"<td>{'' if ratio is None else f'{ratio:.2f}x'}</td></tr>")
     verdicts = (f"<tr><th>verdict</th><th class='{point['measured']['verdict']}'>{point['measured']['verdict']}</th>"

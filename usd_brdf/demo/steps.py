@@ -441,7 +441,7 @@ def _compare(ctx: Context, name: str, title: str):
         report = compare(cg, plate, out, photo_colorspace=PLATE_COLORSPACE, mask=str(mask), exposure_match="frame")
         m = report.frame.metrics
         st.summary = (f"{report.verdict.upper()}: FLIP mean {m.flip_mean:.4f}, dE00 mean {m.de2000_mean:.3f}, "
-                      f"luminance {m.luminance:+.2%}, exposure match {report.exposure_match.stops:+.3f} stops")
+                      f"exposure matched on the frame: {report.exposure_match.stops:+.3f} stops")
         st.outputs = [f"approval/{name}/report.html"]
     ctx.keep("approval", title, out / "report.html")
     ctx.values[name] = report
@@ -480,7 +480,8 @@ def the_point(ctx: Context) -> dict:
     from dataclasses import asdict
 
     measured, plastic = ctx.values["measured"], ctx.values["plastic"]
-    m, p = asdict(measured.frame.metrics), asdict(plastic.frame.metrics)
+    m = {**asdict(measured.frame.metrics), "exposure_stops": measured.exposure_match.stops}
+    p = {**asdict(plastic.frame.metrics), "exposure_stops": plastic.exposure_match.stops}
     ratios = {k: p[k] / max(m[k], 1e-12) for k in ("flip_mean", "de2000_mean")}
     holds = measured.verdict == "pass" and all(r >= RATIO_REQUIRED for r in ratios.values())
     return {"holds": bool(holds), "required_ratio": RATIO_REQUIRED,
