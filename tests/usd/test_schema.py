@@ -82,6 +82,7 @@ print("ok")
     env["PXR_PLUGINPATH_NAME"] = "/nonexistent/other/plugins"          # an existing value is kept, not replaced
     out = subprocess.run(["bash", "-c", script], capture_output=True, text=True, cwd=REPO, env=env)
     assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-2000:]
+    assert "overridden" not in out.stderr and "####" not in out.stderr, out.stderr[-2000:]   # no USD banners
     exports = subprocess.run(["bash", "-c", f'eval "$({sys.executable} -m usd_brdf.cli env)"; echo "$PXR_PLUGINPATH_NAME"'],
                              capture_output=True, text=True, cwd=REPO, env=env).stdout.strip()
     assert exports.endswith(":/nonexistent/other/plugins") and "schemas/usdBrdf" in exports

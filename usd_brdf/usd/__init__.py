@@ -73,11 +73,17 @@ def environment() -> dict[str, str]:
     """The variables that make another process (usdview, usdcat, a DCC) see the schema and shader.
 
     ``PXR_PLUGINPATH_NAME`` finds the schema plugin; Sdr's filesystem discovery
-    finds the shader definition in ``shaders/``. Prepend them to existing values.
+    finds the shader definition in ``shaders/``. Path lists are prepended to existing values;
+    ``TF_ENV_SETTING_ALERTS_ENABLED=0`` keeps USD from printing a banner for each
+    overridden setting in every tool started from that shell.
     """
     folder = plugin_dir()
     return {"PXR_PLUGINPATH_NAME": str(folder), "PXR_SDR_FS_PLUGIN_SEARCH_PATHS": str(folder / "shaders"),
-            "PXR_SDR_FS_PLUGIN_ALLOWED_EXTS": "usda"}
+            "PXR_SDR_FS_PLUGIN_ALLOWED_EXTS": "usda", "TF_ENV_SETTING_ALERTS_ENABLED": "0"}
+
+
+#: The variables that hold ':'-separated lists (prepended to); the others are set.
+PATH_LISTS = ("PXR_PLUGINPATH_NAME", "PXR_SDR_FS_PLUGIN_SEARCH_PATHS", "PXR_SDR_FS_PLUGIN_ALLOWED_EXTS")
 
 
 def shell_exports(env: dict[str, str] | None = None) -> str:
@@ -86,7 +92,8 @@ def shell_exports(env: dict[str, str] | None = None) -> str:
 
     lines = []
     for key, value in (env or environment()).items():
-        lines.append(f'export {key}={shlex.quote(value)}"${{{key}:+:${key}}}"')
+        prepend = key in PATH_LISTS
+        lines.append(f'export {key}={shlex.quote(value)}' + (f'"${{{key}:+:${key}}}"' if prepend else ""))
     return "\n".join(lines)
 
 
