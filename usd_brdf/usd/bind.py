@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ..atomic import write_bytes_atomic
 from . import UsdError, open_stage, register, set_stage_metrics
-from .paths import URL, require_contained
+from .paths import URL
 
 STRENGTHS = ("weakerThanDescendants", "strongerThanDescendants")
 PURPOSES = ("full", "preview")
@@ -69,6 +69,7 @@ def bind_all(shot: str | os.PathLike, bindings: list[tuple[str | os.PathLike, li
         raise UsdError(f"--strength: expected one of {STRENGTHS}, found {strength!r}")
     if purpose is not None and purpose not in PURPOSES:
         raise UsdError(f"--purpose: expected one of {PURPOSES}, found {purpose!r}")
+    _check_shot(shot)
     shot_stage = open_stage(shot, "shot")
     root = shot_stage.GetDefaultPrim()
     if not root:
@@ -123,24 +124,37 @@ def _refuse_stack_layers(out: Path, shot_stage, materials: list) -> None:
                            f"the material's layers; choose a new file")
 
 
+def _check_shot(shot: Path) -> None:
+    """The shot's layers read from their files before it is composed: each a readable regular
+    file, no layer naming itself or closing a cycle (:func:`usd_brdf.usd.layers.walk`)."""
+    from .layers import walk
+
+    if not shot.exists():
+        raise UsdError(f"{shot}: shot layer not found")
+    problems = walk(shot).layer_problems
+    if problems:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise UsdError(f"shot: {problems[0].line()}{more}")
+
+
 def _material_name(material: Path) -> str:
-    """The asset's defaultPrim name, after checking it is a self-contained Material asset."""
-    from pxr import Sdf, Tf
+    """The asset's defaultPrim name, after checking, from its files and before anything is
+    composed, that it is a self-contained Material asset: a readable, non-empty regular file
+    whose defaultPrim is a Material, every layer and file it names inside its folder
+    (:func:`usd_brdf.usd.layers.walk`), no cycle of layers."""
+    from .layers import walk
 
     if URL.match(str(material)):
         raise UsdError(f"{material}: --material expected a file path, found a URL")
-    if not material.is_file():
+    if not material.exists():
         raise UsdError(f"{material}: material layer not found")
-    try:
-        asset = Sdf.Layer.FindOrOpen(str(material))
-    except Tf.ErrorException as exc:
-        raise UsdError(f"{material}: cannot be opened as a USD material layer: "
-                       f"{str(exc).strip().splitlines()[-1].strip()}") from None
-    spec = asset.GetPrimAtPath(f"/{asset.defaultPrim}") if asset and asset.defaultPrim else None
+    result = walk(material, [material.resolve().parent], relative_only=True)
+    asset = result.root_layer
+    spec = asset.GetPrimAtPath(f"/{asset.defaultPrim}") if asset.defaultPrim else None
     if spec is None or spec.typeName != "Material":
         raise UsdError(f"{material}: defaultPrim expected a Material, found "
                        f"{spec.typeName or 'an untyped prim' if spec else 'none'}")
-    require_contained(material)     # the asset must stand alone: nothing it uses lies outside its folder
+    result.require_clean()      # the asset must stand alone: nothing it uses lies outside its folder
     return spec.name
 
 

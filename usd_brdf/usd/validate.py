@@ -9,10 +9,19 @@ followed, lies under the folder of the layer that authors it), ``table-header`` 
 file reads as a table; its provenance agrees with the schema's), ``preview-fallback``
 (the universal surface is a UsdPreviewSurface), ``energy-conservation`` (a warning
 when the table's directional albedo exceeds 1 + 0.02, :mod:`usd_brdf.table.energy`)
-and ``provenance`` (where a table was resampled, the raw digest and sample name are there). When the file is a material
-asset (its defaultPrim has the API), ``asset-inside-root`` checks every asset path of
-every layer it composes with :func:`usd_brdf.usd.paths.escapes`. Composition errors come from
-UsdValidation's ``CompositionErrorTest``. Findings are errors or warnings.
+and ``provenance`` (where a table was resampled, the raw digest and sample name are there).
+
+Before anything is composed, the layers are read from their files
+(:func:`usd_brdf.usd.layers.walk`): ``root-layer`` (the root layer holds prims or
+sublayers), ``default-prim`` (it names a defaultPrim; a material asset's is a
+Material), and, when the file is a material asset (its root layer's defaultPrim is a
+Material or applies the API), ``asset-inside-root`` checks every asset path of every
+layer it names against the asset's folder: nothing outside it is opened; other files get
+``layer-stack`` (every layer they name is a readable regular file, no layer names itself
+or closes a cycle). A layer that was not read, or a cycle, stops there: the stage is not
+composed. A root layer that is missing, not a regular file, empty or unparsable is bad
+input (exit 3). Composition errors come from UsdValidation's ``CompositionErrorTest``.
+Findings are errors or warnings.
 """
 
 from __future__ import annotations
@@ -21,8 +30,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import SCHEMA_NAME, open_stage
-from .paths import authored_problem, escapes
+from . import SCHEMA_NAME, UsdError, open_stage
+from .paths import authored_problem
 
 
 @dataclass(frozen=True)
@@ -64,22 +73,89 @@ def validate_file(path: str | os.PathLike) -> Validation:
 
 
 def validate(path: str | os.PathLike) -> list[Finding]:
-    """Every finding for the USD file at ``path`` (composed with payloads loaded)."""
+    """Every finding for the USD file at ``path``. Its layers are read from their files first
+    (:func:`_layer_findings`); the stage is composed, with payloads loaded, only when every
+    layer was read and none names a layer outside the asset or closes a cycle."""
     from pxr import Usd, UsdShade, UsdValidation
 
     path = Path(path)
+    findings, safe = _layer_findings(path)
+    if not safe:
+        return findings
     stage = open_stage(path, composition_errors=False)      # those are CompositionErrorTest's findings
-    findings = _usd_validation(stage, UsdValidation)
+    findings += _usd_validation(stage, UsdValidation)
     if not Usd.SchemaRegistry().FindAppliedAPIPrimDefinition(SCHEMA_NAME):
         findings.append(Finding("error", str(path), "schema-registered", f"{SCHEMA_NAME} is not registered"))
     for prim in stage.Traverse():
         if prim.IsA(UsdShade.Material):
             findings += _material(prim, UsdShade)
+    return findings + _default_prim(stage, path)
+
+
+def _layer_findings(path: Path) -> tuple[list[Finding], bool]:
+    """The root layer's own findings (empty, no defaultPrim) and, for a material asset (its
+    defaultPrim is a Material or has the API in the root layer), every asset path of every
+    layer checked against the asset's folder (``asset-inside-root``); for other files, the
+    layers they name read and checked for cycles (``layer-stack``). Also whether composing is
+    safe. An unreadable root layer raises :class:`~usd_brdf.usd.UsdError`."""
+    from .layers import read_layer, walk
+
+    if not path.is_file() and not path.exists():
+        raise UsdError(f"{path}: not found")
+    layer = read_layer(path)
+    findings = _root_findings(path, layer)
+    if path.suffix == ".usdz":
+        return findings, True
+    asset = is_material_asset(layer)
+    result = walk(path, [path.resolve().parent] if asset else None, relative_only=asset)
+    where = f"/{layer.defaultPrim}" if asset and layer.defaultPrim else str(path)
+    rule = "asset-inside-root" if asset else "layer-stack"
+    findings += [Finding("error", where, rule, p.line()) for p in result.problems]
+    return findings, not result.layer_problems
+
+
+def is_material_asset(layer) -> bool:
+    """Whether a root layer (an Sdf layer, uncomposed) is a material asset's: its defaultPrim's
+    spec is a Material or applies the schema, or a root prim spec applies the schema."""
+    specs = list(layer.rootPrims)
+    default = layer.GetPrimAtPath(f"/{layer.defaultPrim}") if layer.defaultPrim else None
+    return bool(default and default.typeName == "Material") or any(_applies_api(s) for s in specs)
+
+
+def _applies_api(spec) -> bool:
+    schemas = spec.GetInfo("apiSchemas") if spec.HasInfo("apiSchemas") else None
+    items = list(schemas.GetAddedOrExplicitItems()) if schemas is not None else []
+    return SCHEMA_NAME in items
+
+
+def _root_findings(path: Path, layer) -> list[Finding]:
+    """``root-layer``: a root layer with no prims and no sublayers; one without defaultPrim,
+    or whose defaultPrim names no root prim."""
+    where = str(path)
+    if not layer.rootPrims and not layer.subLayerPaths:
+        return [Finding("error", where, "root-layer", "the root layer is empty: no prims and no sublayers")]
+    if not layer.defaultPrim:
+        return [Finding("error", where, "default-prim", "the root layer has no defaultPrim")]
+    return []
+
+
+def _default_prim(stage, path: Path) -> list[Finding]:
+    """``default-prim``: the composed defaultPrim exists; in a material asset (measured
+    materials in the stage) it is a Material."""
+    from pxr import UsdShade
+
+    if not stage.GetRootLayer().defaultPrim:
+        return []                                       # reported from the root layer
     default = stage.GetDefaultPrim()
-    if default and default.HasAPI(SCHEMA_NAME) and path.suffix != ".usdz":
-        # A material asset: everything it composes or uses stays inside its folder.
-        findings += [Finding("error", str(default.GetPath()), "asset-inside-root", m) for m in escapes(path)]
-    return findings
+    if not default:
+        return [Finding("error", str(path), "default-prim",
+                        f"defaultPrim {stage.GetRootLayer().defaultPrim!r} names no prim")]
+    measured = default.HasAPI(SCHEMA_NAME) or is_material_asset(stage.GetRootLayer())
+    if measured and not default.IsA(UsdShade.Material):
+        kind = default.GetTypeName() or "an untyped prim"
+        return [Finding("error", str(default.GetPath()), "default-prim",
+                        f"a material asset's defaultPrim must be a Material, found {kind}")]
+    return []
 
 
 def _usd_validation(stage, UsdValidation) -> list[Finding]:
