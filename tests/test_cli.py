@@ -147,3 +147,20 @@ def test_resample_bad_input_is_one_line_and_writes_nothing(capsys, tmp_path):
     assert code == EXIT_BAD_INPUT and "bad.npz" in err and len(err.strip().splitlines()) == 1
     assert not out.exists() and list(tmp_path.iterdir()) == sorted(tmp_path.iterdir()) and \
         {p.name for p in tmp_path.iterdir()} == {"clean.npz", "bad.npz"}
+
+
+def test_table_eval_takes_a_file_of_pairs_and_signed_values_reach_their_checks(capsys, tmp_path):
+    points = tmp_path / "pairs.csv"
+    points.write_text("theta_i,phi_i,theta_o,phi_o\n30,0,30,180  # the mirror direction\n45 0 10 90\n")
+    code = main(["table", "eval", str(SHIPPED), "--points", str(points)])
+    out = capsys.readouterr().out.splitlines()
+    assert code == EXIT_OK and out[0].startswith("theta_i,phi_i,theta_o,phi_o,R,G,B") and len(out) == 3
+    single = main(["table", "eval", str(SHIPPED), "--wi", "30,0", "--wo", "30,180"])
+    line = capsys.readouterr().out
+    assert single == EXIT_OK and f"R {float(out[1].split(',')[4]):.6g}" in line
+    points.write_text("30,0,95,0\n")
+    assert main(["table", "eval", str(SHIPPED), "--points", str(points)]) == EXIT_BAD_INPUT
+    assert "pair 1: theta must lie in [0, 90]" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as usage:
+        main(["table", "eval", str(SHIPPED), "--wi", "30,0", "--wo", "-10,0"])
+    assert usage.value.code == EXIT_USAGE and "theta = -10.0 deg outside [0, 90]" in capsys.readouterr().err

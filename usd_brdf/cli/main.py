@@ -43,7 +43,26 @@ def _on_sigterm(signum, frame):
     raise Terminated()
 
 
+#: Options whose values may start with "-" (a negative angle), which argparse takes for an option.
+SIGNED_OPTIONS = ("--wi", "--wo", "--incident")
+
+
+def _join_signed(argv: list[str]) -> list[str]:
+    """``--wo -10,0`` as ``--wo=-10,0``, so the value reaches its checks instead of argparse's."""
+    out, k = [], 0
+    while k < len(argv):
+        if argv[k] in SIGNED_OPTIONS and k + 1 < len(argv) and argv[k + 1].startswith("-") and \
+                argv[k + 1][1:2].isdigit():
+            out.append(f"{argv[k]}={argv[k + 1]}")
+            k += 2
+        else:
+            out.append(argv[k])
+            k += 1
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = _join_signed(list(sys.argv[1:] if argv is None else argv))
     args = build_parser().parse_args(argv)
     with warnings.catch_warnings():
         warnings.simplefilter("default")  # a user sees every data warning, once

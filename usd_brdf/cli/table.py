@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 
+import numpy as np
+
+from ..errors import UsdBrdfError
 from .codes import ExitCode
 from .common import angle_pair, energy_option, report, values_limit
 
@@ -33,13 +36,35 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from ..frames import spherical_to_direction
     from ..table.formats import read_table
 
+    if (args.points is None) == (args.wi is None or args.wo is None):
+        raise UsdBrdfError("table eval: give --wi and --wo, or --points FILE")
     table = read_table(args.file, max_values=args.max_values)
+    if args.points is not None:
+        return _eval_points(table, args.points)
     wi, wo = spherical_to_direction(*args.wi), spherical_to_direction(*args.wo)
     f = table.eval(wi, wo)[0]
     line = "f = " + "  ".join(f"{c} {v:.6g}" for c, v in zip(table.channels, f)) + " 1/sr (no cosine)"
     if table.confidence is not None:
         line += f"  confidence {float(table.confidence_at(wi, wo)[0]):.3g}"
     print(line)
+    return ExitCode.OK
+
+
+def _eval_points(table, path: str) -> int:
+    """CSV out: the pairs of ``path`` (theta_i, phi_i, theta_o, phi_o in degrees) and f per channel."""
+    from ..frames import spherical_to_direction
+    from ..table.points import read_pairs
+
+    angles = read_pairs(path)
+    rad = np.radians(angles)
+    wi, wo = spherical_to_direction(rad[:, 0], rad[:, 1]), spherical_to_direction(rad[:, 2], rad[:, 3])
+    f = table.eval(wi, wo)
+    conf = table.confidence_at(wi, wo) if table.confidence is not None else None
+    print(",".join(["theta_i", "phi_i", "theta_o", "phi_o", *table.channels] + (["confidence"] if conf is not None
+                                                                                 else [])))
+    for k in range(len(angles)):
+        row = [f"{a:g}" for a in angles[k]] + [f"{v:.6g}" for v in f[k]]
+        print(",".join(row + ([f"{float(conf[k]):.3g}"] if conf is not None else [])))
     return ExitCode.OK
 
 
@@ -65,11 +90,14 @@ def add(sub) -> None:
     values_limit(conv)
     conv.set_defaults(func=cmd_convert)
 
-    ev = tsub.add_parser("eval", help="evaluate f(wi, wo) at one pair of directions")
+    ev = tsub.add_parser("eval", help="evaluate f(wi, wo) at one pair of directions, or at every pair of a file")
     ev.add_argument("file")
-    ev.add_argument("--wi", type=angle_pair, required=True, metavar="THETA,PHI",
+    ev.add_argument("--wi", type=angle_pair, metavar="THETA,PHI",
                     help="incident direction (toward the light), degrees")
-    ev.add_argument("--wo", type=angle_pair, required=True, metavar="THETA,PHI",
+    ev.add_argument("--wo", type=angle_pair, metavar="THETA,PHI",
                     help="outgoing direction (toward the camera), degrees")
+    ev.add_argument("--points", metavar="FILE",
+                    help="pairs, one per line: theta_i,phi_i,theta_o,phi_o in degrees (a header line and # comments "
+                         "allowed); prints CSV with f per channel (1/sr, no cosine)")
     values_limit(ev)
     ev.set_defaults(func=cmd_eval)

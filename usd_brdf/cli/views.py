@@ -45,7 +45,8 @@ def add(sub) -> None:
     p.add_argument("file", help="raw samples (.npz) or a table (.exr, .binary, .mbsdf)")
     p.add_argument("--kind", required=True, choices=PLOT_KINDS)
     p.add_argument("--incident", type=angle_pair, default=(0.0, 0.0), metavar="THETA,PHI",
-                   help="incident direction, degrees (default 0,0); raw data uses the nearest measured one")
+                   help="incident direction, degrees (default 0,0); raw data uses the nearest measured one "
+                        "within 3 deg (else an error lists the measured ones)")
     p.add_argument("--out", required=True, metavar="FIG.png")
     p.add_argument("--table", help="a table to draw under raw samples (--kind compare/runs)")
     p.add_argument("--channel", help="one channel (default: the mean of all)")
