@@ -22,6 +22,21 @@ def _overrides(items: list[str] | None) -> dict:
     return overrides
 
 
+def _count(minimum: int):
+    """An argparse type: an integer of at least ``minimum`` (a usage error otherwise)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, found {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, found {value}")
+        return value
+
+    parse.__name__ = f"integer >= {minimum}"
+    return parse
+
+
 def _bar(total: int):
     return progress_bar(total, "render", "path")
 
@@ -35,12 +50,15 @@ def cmd_render(args: argparse.Namespace) -> int:
     result = render_to_file(args.scene, args.out, settings, camera=args.camera, overrides=_overrides(args.model),
                             aovs=[a for a in (args.aov or "").split(",") if a], ocio=args.ocio,
                             render_context=args.render_context, display=args.display, display_name=args.display_name,
-                            view=args.view, progress_factory=_bar, scheduler=args.scheduler, workers=args.workers)
+                            view=args.view, progress_factory=_bar, scheduler=args.scheduler, workers=args.workers,
+                            confine=args.confine, max_triangles=args.max_triangles)
     print(result.summary())
     return ExitCode.OK
 
 
 def add(sub) -> None:
+    from ..render.scene_meshes import MAX_TRIANGLES
+
     r = sub.add_parser("render", help="path-trace a USD stage to a linear EXR (OCIO scene_linear)")
     r.add_argument("scene", help="the USD stage (payloads are loaded)")
     r.add_argument("--out", required=True, help="the EXR to write (linear, working space, with metadata)")
@@ -48,7 +66,12 @@ def add(sub) -> None:
     r.add_argument("--res", nargs=2, type=int, default=(512, 512), metavar=("W", "H"))
     r.add_argument("--spp", type=int, default=64, help="samples per pixel (default 64)")
     r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--max-depth", type=int, default=8, help="maximum path length in bounces (default 8)")
+    r.add_argument("--max-depth", type=_count(0), default=8, help="maximum path length in bounces (default 8)")
+    r.add_argument("--confine", action="append", metavar="DIR",
+                   help="read only files under DIR (repeatable): the scene, its layers, payloads, tables and "
+                        "textures; anything else is refused before it is opened (default: no restriction)")
+    r.add_argument("--max-triangles", type=_count(1), default=MAX_TRIANGLES,
+                   help=f"refuse a scene of more triangles, checked before meshes are read (default {MAX_TRIANGLES:,})")
     r.add_argument("--display", help="also write this PNG through the OCIO display/view")
     r.add_argument("--display-name", help="OCIO display for --display (default: the config's)")
     r.add_argument("--view", help="OCIO view for --display (default: the display's)")
@@ -59,8 +82,8 @@ def add(sub) -> None:
                    help="usdBrdf: measured shaders first (default); universal: every Material by its "
                         "UsdPreviewSurface fallback, as a renderer without usd_brdf sees it")
     r.add_argument("--ocio", help="OCIO config URI or path (default: $OCIO, else the pinned built-in)")
-    r.add_argument("--threads", type=int, help="threads on this machine (default: all cores)")
+    r.add_argument("--threads", type=_count(1), help="threads on this machine (default: all cores)")
     where = r.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, help="render on a local Dask cluster of N worker processes")
+    where.add_argument("--workers", type=_count(1), help="render on a local Dask cluster of N worker processes")
     where.add_argument("--scheduler", help="render on an existing Dask scheduler (tcp://host:port)")
     r.set_defaults(func=cmd_render)

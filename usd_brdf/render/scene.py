@@ -33,7 +33,7 @@ from .camera import Camera
 from .scene_lights import camera as _camera
 from .scene_lights import is_light, light
 from .scene_materials import GREY, ColorConverter, Material, MaterialLoader
-from .scene_meshes import mesh_triangles
+from .scene_meshes import TriangleBudget, mesh_triangles
 
 # Importable from here as before: SceneError (errors), read_latlong (latlong), Material, GREY.
 __all__ = ["GREY", "Material", "RENDER_CONTEXTS", "SKIPPED_TYPES", "Scene", "SceneError", "load_scene",
@@ -81,21 +81,29 @@ class Scene:
 
 def load_scene(path: str | os.PathLike, camera: str | None = None, overrides: dict | None = None,
                time=None, working_space: str | None = None, ocio: str | None = None,
-               render_context: str = "usdBrdf") -> Scene:
+               render_context: str = "usdBrdf", max_triangles: int | None = None) -> Scene:
     """Open ``path`` (payloads loaded) and load it for rendering; see the module docstring.
 
-    Every colour (dome textures, material colours, tables, models) is converted into
+    Its files are checked first (:func:`.scene_files.check_scene_files`: readable regular
+    layers, no cycle, arrays and triangles within ``max_triangles``, default the
+    :data:`~.scene_meshes.TRIANGLE_LIMIT` in effect). Every colour (dome textures, material colours, tables, models) is converted into
     ``working_space`` (default: the OCIO config's ``scene_linear`` role), the space the
     rendered radiance is in.
     """
+    from .scene_files import check_scene_files
+    from .scene_meshes import TRIANGLE_LIMIT
+
+    limit = TRIANGLE_LIMIT.get() if max_triangles is None else max_triangles
+    check_scene_files(path, max_triangles=limit)
     stage = open_stage(path, None, SceneError)
-    return stage_to_scene(stage, camera, overrides, time, str(path), working_space, ocio, render_context)
+    return stage_to_scene(stage, camera, overrides, time, str(path), working_space, ocio, render_context, limit)
 
 
 def stage_to_scene(stage, camera: str | None = None, overrides: dict | None = None, time=None,
                    source: str = "", working_space: str | None = None, ocio: str | None = None,
-                   render_context: str = "usdBrdf") -> Scene:
-    """The :class:`Scene` of an open stage (see :func:`load_scene`); ``source`` names it in messages."""
+                   render_context: str = "usdBrdf", max_triangles: int | None = None) -> Scene:
+    """The :class:`Scene` of an open stage (see :func:`load_scene`); ``source`` names it in messages.
+    The meshes together may hold ``max_triangles`` (default: the limit in effect)."""
     from pxr import Usd, UsdGeom
 
     time = Usd.TimeCode.Default() if time is None else time
@@ -106,11 +114,12 @@ def stage_to_scene(stage, camera: str | None = None, overrides: dict | None = No
         raise SceneError(f"render context {render_context!r}: expected one of {', '.join(RENDER_CONTEXTS)}")
     loader = MaterialLoader(overrides or {}, source, colors, measured=render_context == "usdBrdf")
     parts, lights, cameras, skipped = [], [], [], {}
+    budget = TriangleBudget(max_triangles)
     for prim in Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()):
         if _hidden(prim, time):
             continue
         if prim.IsA(UsdGeom.Mesh):
-            part = mesh_triangles(prim, xforms, time, loader)
+            part = mesh_triangles(prim, xforms, time, loader, budget)
             if part is not None:
                 parts.append(part)
         elif prim.IsA(UsdGeom.Camera):

@@ -12,11 +12,34 @@ tracer then takes any perpendicular). Lengths are in stage units.
 
 from __future__ import annotations
 
+from contextvars import ContextVar
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import SceneError
+
+#: Most triangles a scene may hold (all meshes, after fan triangulation): 4 M, about 1 GB of
+#: per-corner shading data. ``render --max-triangles`` raises it; counts are checked from
+#: ``faceVertexCounts`` before points and indices are read (crate files: from their headers).
+MAX_TRIANGLES = 1 << 22
+#: The limit :func:`load_scene <usd_brdf.render.scene.load_scene>` applies when not given one
+#: (``render_to_file`` sets it for the call).
+TRIANGLE_LIMIT: ContextVar[int] = ContextVar("usd_brdf_max_triangles", default=MAX_TRIANGLES)
+
+
+class TriangleBudget:
+    """The triangles a scene may still take; :meth:`take` refuses a mesh that would exceed it."""
+
+    def __init__(self, limit: int | None = None):
+        self.limit = TRIANGLE_LIMIT.get() if limit is None else int(limit)
+        self.used = 0
+
+    def take(self, n: int, prim) -> None:
+        if self.used + n > self.limit:
+            raise SceneError(f"{prim.GetPath()}: {n:,} triangles bring the scene to {self.used + n:,}, more than "
+                             f"the limit of {self.limit:,} (raise it with --max-triangles)")
+        self.used += n
 
 
 @dataclass(frozen=True)
@@ -30,15 +53,21 @@ class _Topology:
     faces: np.ndarray
 
 
-def mesh_triangles(prim, xforms, time, loader):
+def mesh_triangles(prim, xforms, time, loader, budget: TriangleBudget | None = None):
     """``(positions (T, 3, 3), normals (T, 3, 3) unit, uvs (T, 3, 2), tangents (T, 3) unit or
     zero, material ids (T,))`` of a Mesh prim in world space, or None when it has no
-    faces. ``loader`` (a :class:`.scene_materials.MaterialLoader`) gives the bound material."""
+    faces. ``loader`` (a :class:`.scene_materials.MaterialLoader`) gives the bound material;
+    ``budget`` (default: a fresh :class:`TriangleBudget`) is charged from the face counts
+    before the points and indices are read."""
     from pxr import UsdGeom
 
     mesh = UsdGeom.Mesh(prim)
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(time) or [], dtype=np.int64)
+    if len(counts) and counts.min() < 0:
+        raise SceneError(f"{prim.GetPath()}: faceVertexCounts holds {counts.min()}; counts are >= 0")
+    (budget or TriangleBudget()).take(int(np.maximum(counts - 2, 0).sum()), prim)
     points = np.asarray(mesh.GetPointsAttr().Get(time) or [], dtype=np.float64).reshape(-1, 3)
-    topo = _topology(mesh, prim, time, len(points))
+    topo = _topology(mesh, prim, time, len(points), counts)
     if topo is None:
         return None
     m = np.array(xforms.GetLocalToWorldTransform(prim), dtype=np.float64)
@@ -53,11 +82,10 @@ def mesh_triangles(prim, xforms, time, loader):
     return positions, normals, uvs, tangents, np.full(len(topo.corners), material_id, np.int32)
 
 
-def _topology(mesh, prim, time, n_points: int) -> _Topology | None:
+def _topology(mesh, prim, time, n_points: int, counts: np.ndarray) -> _Topology | None:
     """The fan triangulation, winding flipped for ``leftHanded``; None for an empty mesh."""
     from pxr import UsdGeom
 
-    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(time) or [], dtype=np.int64)
     indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(time) or [], dtype=np.int64)
     if n_points == 0 or len(counts) == 0:
         return None

@@ -4,8 +4,8 @@ A crate file holds integer arrays compressed: a 236 KB file can declare 30 M fac
 USD allocates every array in full when a value is read. :func:`array_sizes` reads only
 the table of contents, the FIELDS section (its value representations: one 8-byte word
 per field, LZ4-compressed) and, for every array value, the element count stored in the
-8 bytes before its data; time-sampled values are followed to their sample values. Nothing
-else is decompressed. :func:`check_crate` refuses a file with an array longer than a
+8 bytes before its data; time-sampled values are followed to their sample values; in a usdz
+package, every crate layer it stores. Nothing else is decompressed. :func:`check_crate` refuses a file with an array longer than a
 limit, and any structure that does not fit in the file, with one line naming the file.
 """
 
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import struct
+import zipfile
 from pathlib import Path
 
 from ..readers import open_regular
@@ -88,9 +89,10 @@ def fast_decompress(src: bytes, limit: int) -> bytes:
 
 
 class _Crate:
-    def __init__(self, f, size: int):
-        self.f, self.size = f, size
-        self.f.seek(0)
+    """A crate file inside ``f`` at ``base`` (0, or a usdz entry's data), ``size`` bytes long."""
+
+    def __init__(self, f, size: int, base: int = 0):
+        self.f, self.size, self.base = f, size, base
         head = self.read(0, 24)
         self.version = tuple(head[8:11])
         self.toc = struct.unpack_from("<q", head, 16)[0]
@@ -98,7 +100,7 @@ class _Crate:
     def read(self, offset: int, n: int) -> bytes:
         if offset < 0 or n < 0 or offset + n > self.size:
             raise _Bad(f"{n} bytes at offset {offset} lie outside the file ({self.size} bytes)")
-        self.f.seek(offset)
+        self.f.seek(self.base + offset)
         return self.f.read(n)
 
     def u64(self, offset: int) -> int:
@@ -149,22 +151,60 @@ class _Crate:
         return [r for (r,) in struct.iter_unpack("<Q", self.read(at + 8, 8 * count))]
 
 
+def _sizes(crate: _Crate) -> list[int]:
+    sizes = []
+    for rep in crate.reps():
+        if rep & _ARRAY:
+            sizes.append(crate.array_length(rep))
+        elif (rep >> 48) & 0xFF == _TIME_SAMPLES and not rep & _INLINED:
+            sizes += [crate.array_length(r) for r in crate.sample_reps(rep) if r & _ARRAY]
+    return sizes
+
+
 def array_sizes(path: str | os.PathLike, error: type[Exception]) -> list[int]:
     """The element count of every array value in the crate file at ``path`` (time samples
-    included), read from its headers; a structure outside the file raises ``error``."""
+    included), or in every crate layer of the usdz package at ``path``, read from their
+    headers; a structure outside the file raises ``error``."""
     path = Path(path)
     with open_regular(path, "USD crate layer", error) as f:
+        size = os.fstat(f.fileno()).st_size
         try:
-            crate = _Crate(f, os.fstat(f.fileno()).st_size)
-            sizes = []
-            for rep in crate.reps():
-                if rep & _ARRAY:
-                    sizes.append(crate.array_length(rep))
-                elif (rep >> 48) & 0xFF == _TIME_SAMPLES and not rep & _INLINED:
-                    sizes += [crate.array_length(r) for r in crate.sample_reps(rep) if r & _ARRAY]
-            return sizes
-        except (_Bad, struct.error) as exc:
-            raise error(f"{path}: not a readable USD crate file: {exc}") from None
+            if f.read(2) == b"PK":
+                return [n for base, length in _usdz_crates(f) for n in _sizes(_Crate(f, length, base))]
+            return _sizes(_Crate(f, size))
+        except (_Bad, struct.error, zipfile.BadZipFile, ValueError) as exc:
+            raise error(f"{path}: not a readable USD crate file: {_first_line(exc)}") from None
+
+
+def _first_line(exc: Exception) -> str:
+    return (str(exc).splitlines() or [type(exc).__name__])[0][:200]
+
+
+#: Most entries a usdz package may hold.
+MAX_USDZ_ENTRIES = 10000
+
+
+def _usdz_crates(f) -> list[tuple[int, int]]:
+    """(data offset, size) of every stored crate layer in a usdz (an uncompressed zip)."""
+    f.seek(0)
+    with zipfile.ZipFile(f) as z:
+        infos = z.infolist()
+        if len(infos) > MAX_USDZ_ENTRIES:
+            raise _Bad(f"the package holds {len(infos)} entries, more than the limit of {MAX_USDZ_ENTRIES}")
+        found = []
+        for info in infos:
+            f.seek(info.header_offset)
+            local = f.read(30)
+            if len(local) < 30 or local[:4] != b"PK\x03\x04":
+                raise _Bad(f"entry {info.filename!r} has no local header")
+            name_len, extra_len = struct.unpack_from("<HH", local, 26)
+            base = info.header_offset + 30 + name_len + extra_len
+            f.seek(base)
+            if f.read(8) == b"PXR-USDC":
+                if info.compress_type != zipfile.ZIP_STORED:
+                    raise _Bad(f"entry {info.filename!r} is compressed; usdz entries are stored")
+                found.append((base, info.file_size))
+        return found
 
 
 def check_crate(path: str | os.PathLike, max_elements: int | None, error: type[Exception]) -> None:

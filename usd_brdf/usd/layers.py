@@ -99,7 +99,7 @@ def read_layer(path: str | os.PathLike, what: str = "USD layer", error: type[Exc
         raise error(f"{path}: {what} is empty (0 bytes), not a USD layer")
     try:
         if head == CRATE_MAGIC or path.suffix in (".usdc", ".usdz"):
-            if head == CRATE_MAGIC:
+            if head == CRATE_MAGIC or head[:2] == b"PK":
                 from .crate import check_crate
 
                 check_crate(path, max_elements, error)
@@ -212,16 +212,30 @@ def _visit(result: Walk, walker: _Walker, path: Path, layer, chain: list[Path], 
     arcs = arc_asset_paths(layer)
     for authored in authored_asset_paths(layer):
         target, why = walker.check(path, authored)
-        is_layer = is_layer_path(authored.split("[", 1)[0])
-        kind = "layer" if is_layer else "asset"
+        outer = authored.split("[", 1)[0]
+        is_layer = is_layer_path(outer)
+        kind = "layer" if is_layer or outer.lower().endswith(".usdz") else "asset"
         if why is None and not is_layer:
             result.assets.append(target.resolve())
+            why = _package(target, walker, error)
         elif why is None:
             why, kind = _follow(result, walker, target, chain, error, max_layers, max_depth)
             if kind == "cycle" and authored not in arcs:
                 why = None          # assetInfo identifier, a clip: names a layer, composes nothing
         if why is not None:
             result.problems.append(Problem(path, authored, why, kind))
+
+
+def _package(target: Path, walker: _Walker, error) -> str | None:
+    """A usdz package is read as a layer (its crate arrays bounded), not walked: its paths are
+    package-relative. Why it cannot be used, or None."""
+    if target.suffix.lower() != ".usdz":
+        return None
+    try:
+        read_layer(target, "usdz package", error, walker.max_elements)
+    except error as exc:
+        return f"cannot be read: {exc}"
+    return None
 
 
 def _follow(result: Walk, walker: _Walker, target: Path, chain: list[Path], error, max_layers: int,
