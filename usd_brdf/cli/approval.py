@@ -6,6 +6,9 @@ import argparse
 from pathlib import Path
 
 from .codes import FOR_VERDICT
+from .render import at_least
+
+positive_int = at_least(1)
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -24,7 +27,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def cmd_approve(args: argparse.Namespace) -> int:
     from ..compare.approve import approve
 
-    summary = approve(args.manifest, args.out, scheduler=args.scheduler, workers=args.workers)
+    summary = approve(args.manifest, args.out, scheduler=args.scheduler, workers=args.workers, confine=args.confine)
     for row in summary["entries"]:
         print(f"{row['name']}: {row['verdict']} ({row['status']})" + (f": {row['error']}" if "error" in row else ""))
     print(f"{summary['verdict'].upper()}: wrote {Path(args.out) / 'index.html'}")
@@ -58,7 +61,9 @@ def add(sub) -> None:
                                        "(exit 0 all pass, 10 a warning, 11 a failure, 3 bad input or an entry error)")
     a.add_argument("manifest", help="TOML manifest: [defaults] and [[entry]] tables (docs/approvals.md)")
     a.add_argument("--out", required=True, help="the folder for every entry's render and report, and index.html")
+    a.add_argument("--confine", action="append", metavar="DIR",
+                   help="entries may read only files under DIR (repeatable; default: the manifest's folder)")
     where = a.add_mutually_exclusive_group()
     where.add_argument("--scheduler", help="an existing Dask scheduler (default: a LocalCluster)")
-    where.add_argument("--workers", type=int, help="LocalCluster worker processes (default: all cores)")
+    where.add_argument("--workers", type=positive_int, help="LocalCluster worker processes (default: all cores)")
     a.set_defaults(func=cmd_approve)

@@ -22,7 +22,7 @@ def _overrides(items: list[str] | None) -> dict:
     return overrides
 
 
-def _count(minimum: int):
+def at_least(minimum: int):
     """An argparse type: an integer of at least ``minimum`` (a usage error otherwise)."""
     def parse(text: str) -> int:
         try:
@@ -66,11 +66,11 @@ def add(sub) -> None:
     r.add_argument("--res", nargs=2, type=int, default=(512, 512), metavar=("W", "H"))
     r.add_argument("--spp", type=int, default=64, help="samples per pixel (default 64)")
     r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--max-depth", type=_count(0), default=8, help="maximum path length in bounces (default 8)")
+    r.add_argument("--max-depth", type=at_least(0), default=8, help="maximum path length in bounces (default 8)")
     r.add_argument("--confine", action="append", metavar="DIR",
                    help="read only files under DIR (repeatable): the scene, its layers, payloads, tables and "
                         "textures; anything else is refused before it is opened (default: no restriction)")
-    r.add_argument("--max-triangles", type=_count(1), default=MAX_TRIANGLES,
+    r.add_argument("--max-triangles", type=at_least(1), default=MAX_TRIANGLES,
                    help=f"refuse a scene of more triangles, checked before meshes are read (default {MAX_TRIANGLES:,})")
     r.add_argument("--display", help="also write this PNG through the OCIO display/view")
     r.add_argument("--display-name", help="OCIO display for --display (default: the config's)")
@@ -82,8 +82,8 @@ def add(sub) -> None:
                    help="usdBrdf: measured shaders first (default); universal: every Material by its "
                         "UsdPreviewSurface fallback, as a renderer without usd_brdf sees it")
     r.add_argument("--ocio", help="OCIO config URI or path (default: $OCIO, else the pinned built-in)")
-    r.add_argument("--threads", type=_count(1), help="threads on this machine (default: all cores)")
+    r.add_argument("--threads", type=at_least(1), help="threads on this machine (default: all cores)")
     where = r.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=_count(1), help="render on a local Dask cluster of N worker processes")
+    where.add_argument("--workers", type=at_least(1), help="render on a local Dask cluster of N worker processes")
     where.add_argument("--scheduler", help="render on an existing Dask scheduler (tcp://host:port)")
     r.set_defaults(func=cmd_render)

@@ -34,6 +34,13 @@ the thresholds file, the settings and the usd_brdf version, kept in
 ``OUT/NAME/inputs.json``) is skipped. ``OUT/index.html`` links every report and
 ``OUT/summary.json`` lists the verdicts; the exit status is 0 when every entry passes,
 10 when the worst is a warning, 11 when any fails, 3 when an entry could not run.
+
+The manifest is read through :func:`usd_brdf.readers.read_toml` (a regular file of at most
+1 MiB). Every file an entry reads (its paths, and everything the scene, shot and material
+name: layers, payloads, tables, textures) must lie under the *confine* folders, symlinks
+followed: by default the manifest's folder; ``approve --confine DIR`` (repeatable) names
+them instead, e.g. ``--confine . --confine /shows/plates`` to widen it. A path outside is
+an error before it is opened.
 """
 
 from __future__ import annotations
@@ -54,10 +61,16 @@ ENTRY_KEYS = {"name", "scene", "material", "shot", "prims", "photo", "camera", "
 PATH_KEYS = ("scene", "material", "shot", "photo", "mask", "thresholds")
 
 
-def load_manifest(path: str | os.PathLike) -> list[dict]:
-    """The manifest's entries, defaults applied, paths made absolute, every key checked."""
+def load_manifest(path: str | os.PathLike, confine=None) -> list[dict]:
+    """The manifest's entries, defaults applied, paths made absolute, every key checked; each
+    entry's paths must be regular files under ``confine`` (default: the manifest's folder),
+    recorded in the entry as ``confine``."""
     path = Path(path)
     data = load_toml(path, "manifest")
+    roots = [str(Path(d).resolve()) for d in (confine or [path.resolve().parent])]
+    for root in roots:
+        if not Path(root).is_dir():
+            raise CompareError(f"--confine {root}: not a folder")
     defaults = data.get("defaults", {})
     entries = data.get("entry", [])
     if not entries:
@@ -83,15 +96,37 @@ def load_manifest(path: str | os.PathLike) -> list[dict]:
             raise CompareError(f"{where}: material needs shot and prims")
         for key in PATH_KEYS:
             if key in entry:
-                entry[key] = str((path.parent / entry[key]).resolve())
-                if not Path(entry[key]).is_file():
-                    raise CompareError(f"{where}: {key}: {entry[key]} not found")
+                entry[key] = _entry_path(where, key, entry[key], path.parent, roots)
+        entry["confine"] = roots
         res = entry.get("res", [512, 512])
         if not (isinstance(res, list) and len(res) == 2 and all(isinstance(v, int) and 0 < v <= 16384 for v in res)):
             raise CompareError(f"{where}: res: expected [width, height], found {res!r}")
         entry["res"] = res
         out.append(entry)
     return out
+
+
+def _entry_path(where: str, key: str, value, folder: Path, roots: list[str]) -> str:
+    """An entry's path made absolute (relative to the manifest), checked to be a regular file
+    whose real location lies under one of ``roots``; nothing is opened."""
+    import stat
+
+    from ..readers import file_kind
+
+    if not isinstance(value, str) or not value:
+        raise CompareError(f"{where}: {key}: expected a path, found {value!r}")
+    anchored = Path(os.path.normpath(folder.absolute() / value))
+    real = anchored.resolve()
+    if not any(real.is_relative_to(r) for r in roots):
+        raise CompareError(f"{where}: {key}: {value} resolves to {real}, outside the confine folders "
+                           f"{' '.join(roots)} (widen them with --confine)")
+    try:
+        mode = os.stat(real).st_mode
+    except OSError:
+        raise CompareError(f"{where}: {key}: {real} not found") from None
+    if not stat.S_ISREG(mode):
+        raise CompareError(f"{where}: {key}: {real} is {file_kind(mode)}, not a regular file")
+    return str(real)
 
 
 def inputs_digest(entry: dict, scene_path: str) -> str:
@@ -105,7 +140,7 @@ def inputs_digest(entry: dict, scene_path: str) -> str:
     for key in ("photo", "mask", "thresholds"):
         if entry.get(key):
             h.update(file_digest(Path(entry[key])).encode())
-    settings = {k: v for k, v in entry.items() if k not in PATH_KEYS}
+    settings = {k: v for k, v in entry.items() if k not in PATH_KEYS and k != "confine"}
     h.update(json.dumps(settings, sort_keys=True).encode())
     h.update(__version__.encode())
     return h.hexdigest()
@@ -119,11 +154,18 @@ def run_entry(entry: dict, out_dir: str) -> dict:
     from ..usd.bind import bind
     from .compare import compare
 
+    from ..render.scene_files import check_scene_files
+
     folder = Path(out_dir) / entry["name"]
     folder.mkdir(parents=True, exist_ok=True)
+    confine = entry.get("confine")
     scene = entry.get("scene")
     if scene is None:
+        check_scene_files(entry["shot"], confine)
+        check_scene_files(entry["material"], confine)
         scene = str(bind(entry["shot"], entry["material"], list(entry["prims"]), folder / "bind.usda"))
+        confine = confine and [*confine, str(folder.resolve())]      # the override bind wrote
+    check_scene_files(scene, confine)
     digest = inputs_digest(entry, scene)
     record = folder / "inputs.json"
     report_json = folder / "report" / "report.json"
@@ -135,7 +177,8 @@ def run_entry(entry: dict, out_dir: str) -> dict:
     settings = RenderSettings(entry["res"][0], entry["res"][1], int(entry.get("spp", 64)), int(entry.get("seed", 0)),
                               int(entry.get("max_depth", 8)), threads=1)
     render_path = folder / "render.exr"
-    result = render_to_file(scene, render_path, settings, camera=entry.get("camera"), overrides=overrides)
+    result = render_to_file(scene, render_path, settings, camera=entry.get("camera"), overrides=overrides,
+                            confine=confine)
     report = compare(render_path, entry["photo"], folder / "report", photo_colorspace=entry.get("photo_colorspace"),
                      mask=entry.get("mask"), rois=list(entry.get("rois", [])),
                      exposure_match=entry.get("exposure_match", "none"), display=entry.get("display"),
@@ -147,11 +190,12 @@ def run_entry(entry: dict, out_dir: str) -> dict:
 
 
 def approve(manifest: str | os.PathLike, out: str | os.PathLike, scheduler: str | None = None,
-            workers: int | None = None) -> dict:
-    """Run every entry on Dask; write ``summary.json`` and ``index.html``; return the summary."""
+            workers: int | None = None, confine=None) -> dict:
+    """Run every entry on Dask; write ``summary.json`` and ``index.html``; return the summary.
+    ``confine``: the folders entries may read from (default: the manifest's folder)."""
     from ..render.distributed import dask_client
 
-    entries = load_manifest(manifest)
+    entries = load_manifest(manifest, confine)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with dask_client(scheduler, workers, tasks=len(entries)) as client:
