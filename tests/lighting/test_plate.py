@@ -89,3 +89,23 @@ def test_plate_calibrate_on_the_command_line(capsys, tmp_path):
     code, _, err = run_cli(capsys, "plate", "calibrate", tmp_path / "plate.exr", "--grey", "1,2,3",
                            "--out", tmp_path / "x.exr")
     assert code == 3 and "--grey: expected 4 comma-separated numbers" in err
+
+
+def test_a_chart_area_without_a_chart_is_refused(capsys, tmp_path):
+    """A wrong rectangle (the chart shifted by half a patch, or no chart at all) calibrates to a
+    large residual: plate calibrate refuses it instead of writing a plate with mean dE00 > 6."""
+    import OpenImageIO as oiio
+
+    from tests.conftest import run_cli
+
+    rng = np.random.default_rng(3)
+    for name, plate in (("shifted", np.roll(photographed_chart("D65"), 50, axis=1)),
+                        ("noise", rng.uniform(0.05, 0.8, (400, 600, 3)))):
+        path = tmp_path / f"{name}.exr"
+        buf = oiio.ImageBuf(oiio.ImageSpec(600, 400, 3, oiio.FLOAT))
+        buf.set_pixels(oiio.ROI(), plate.astype(np.float32))
+        buf.write(str(path))
+        code, _, err = run_cli(capsys, "plate", "calibrate", path, "--chart", "0,0,600,400", "--chart-name", CHART,
+                               "--plate-colorspace", "ACEScg", "--out", tmp_path / f"{name}_cal.exr")
+        assert code == 3 and "no ColorChecker there" in err, err
+        assert not (tmp_path / f"{name}_cal.exr").exists()

@@ -15,7 +15,12 @@ from ..color.ocio import working_space
 from ..imageio import MAX_PIXELS, write_image
 from ..lighting.headers import PLATE, linear_rgb
 from ..lighting.plate import CHART, apply, calibrate_chart, calibrate_grey
+from ..lighting import LightingError
 from .images import load_image
+
+#: A chart area whose best matrix leaves more than this mean CIEDE2000 holds no chart (a real
+#: chart under A, D65 or FL2 calibrates to 0.7-1.9; a wrong rectangle to 15 and more).
+CHART_MAX_DE2000 = 6.0
 
 
 @dataclass(frozen=True)
@@ -51,6 +56,11 @@ def calibrate_plate_file(plate: str | os.PathLike, out: str | os.PathLike,
         encoded = image.bit_depth in ("uint8", "uint16")
         calibration = calibrate_chart(pixels, chart, working, ocio,
                                       clip_level=float(pixels.max()) if encoded else None, chart_name=chart_name)
+    if calibration.method == "chart" and calibration.residual_de2000 > CHART_MAX_DE2000:
+        raise LightingError(f"{plate}: --chart {','.join(f'{v:g}' for v in chart)}: no ColorChecker there: the best "
+                            f"matrix leaves a mean CIEDE2000 of {calibration.residual_de2000:.1f} over "
+                            f"{calibration.patches_used} patches (a chart calibrates below {CHART_MAX_DE2000:g}); "
+                            "nothing written")
     record = {"method": calibration.method, "matrix": calibration.matrix.tolist(),
               "residual_de2000": calibration.residual_de2000, "source": str(plate), "source_sha256": image.sha256,
               "source_colorspace": image.source_space}
