@@ -74,6 +74,13 @@ def acquire(url, plan, out, *extra, timeout=0.2):
                                  "--timeout", str(timeout), *extra], capture_output=True, text=True)
 
 
+def wait_until(condition, seconds: float = 60.0) -> None:
+    """Poll ``condition`` until it holds (a hang guard of ``seconds``, never a timing assertion)."""
+    deadline = time.monotonic() + seconds
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.01)
+
+
 def journal_points(out: Path) -> list[int]:
     j, _ = Journal.resume(out / JOURNAL, load_plan_digest(out))
     j.close()
@@ -137,7 +144,11 @@ def test_fifty_kills_then_resume_equal_an_uninterrupted_run(simulator, tmp_path)
         if started:
             args.append("--resume")
         proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(rng.uniform(0.05, 0.9))
+        # Kill at a random moment of the scan, not of Python's start-up (a second or more on a busy machine).
+        size = (out / JOURNAL).stat().st_size if (out / JOURNAL).exists() else -1
+        wait_until(lambda: proc.poll() is not None or ((out / JOURNAL).exists() and
+                                                        (out / JOURNAL).stat().st_size > size))
+        time.sleep(rng.uniform(0.0, 0.6))
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         started = started or (out / JOURNAL).exists()
@@ -229,12 +240,12 @@ def test_fsync_failure_stops_and_accepts_nothing_more(simulator, tmp_path, monke
             raise OSError(5, "Input/output error")
         real_fsync(fd)
 
-    monkeypatch.setattr(journal_module.os, "fsync", failing_fsync)
+    monkeypatch.setattr(journal_module, "_fsync", failing_fsync)
     code = main(["acquire", "--device", sim.url, "--plan", str(plan), "--out", str(out), "--timeout", "0.2"])
     assert code == EXIT_STORAGE
     assert "cannot make the journal durable" in capsys.readouterr().err
     assert not (out / RAW).exists()
-    monkeypatch.setattr(journal_module.os, "fsync", real_fsync)
+    monkeypatch.setattr(journal_module, "_fsync", real_fsync)
     j, _ = Journal.resume(out / JOURNAL, load_plan(plan).digest)
     assert len(j.records) <= 25  # header + at most the records that were fsynced (one may be written, not durable)
     j.failed = "earlier failure"

@@ -157,10 +157,10 @@ def test_a_lost_link_is_reopened_and_the_command_resent():
     class HangsUpOnce(TranscriptTransport):
         reopened = 0
 
-        def query(self, data, read=True):
+        def query(self, data, read=True, deadline=None):
             if not self.reopened:
                 raise DeviceTimeout("transcript://: link lost while reading: socket disconnected")
-            return super().query(data, read)
+            return super().query(data, read, deadline)
 
         def reopen(self):
             self.reopened += 1
@@ -174,7 +174,7 @@ def test_a_lost_link_is_reopened_and_the_command_resent():
 
 def test_a_link_that_will_not_come_back():
     class Gone(TranscriptTransport):
-        def query(self, data, read=True):
+        def query(self, data, read=True, deadline=None):
             raise DeviceTimeout("transcript://: link lost while writing")
 
         def reopen(self):

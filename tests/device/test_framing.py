@@ -15,7 +15,7 @@ def test_the_protocol_and_the_journal_frame_lines_the_same_way():
     assert protocol.frame("7 IDN") == frame_text("7 IDN").encode()
     assert journal._line({"a": 1}) == frame_text('{"a":1}').encode()
     assert protocol.unframe(protocol.frame("7 IDN")) == "7 IDN" == frame_body(frame_text("7 IDN")[:-1])
-    assert journal._parse(journal._line({"a": 1})) == {"a": 1}
+    assert journal._body(journal._line({"a": 1})) == '{"a":1}'
     assert protocol.FrameError is FrameError
 
 
@@ -23,4 +23,4 @@ def test_the_protocol_and_the_journal_frame_lines_the_same_way():
 def test_a_bad_frame_is_refused_by_both(text, message):
     with pytest.raises(FrameError, match=message):
         protocol.unframe(text.encode() + b"\n")
-    assert journal._parse(text.encode() + b"\n") is None
+    assert journal._body(text.encode() + b"\n") is None

@@ -19,7 +19,7 @@ class TranscriptTransport:
         self.used = 0
         self.last_seq = 0
 
-    def query(self, data: bytes, read: bool = True) -> bytes:
+    def query(self, data: bytes, read: bool = True, deadline: float | None = None) -> bytes:
         cmd = Command.parse(unframe(data))
         assert self.used < len(self.pairs), f"unexpected extra command {cmd.verb} {' '.join(cmd.args)}"
         expected, replies = self.pairs[self.used]
@@ -31,7 +31,7 @@ class TranscriptTransport:
         self.pending = [r(cmd.seq) if callable(r) else r for r in replies]
         return self.read_line() if read else b""
 
-    def read_line(self) -> bytes:
+    def read_line(self, deadline: float | None = None) -> bytes:
         if not self.pending:
             return b""  # timeout
         line = self.pending.pop(0)

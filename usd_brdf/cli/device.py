@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import logging
+import math
+import signal
 import sys
+import threading
 
 from .codes import ExitCode
 from .common import bands, host_port, progress_bar, report
@@ -17,16 +19,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     device = simulated_device(args.material, args.preset, seed=args.seed, noise=args.noise,
                               outlier_rate=args.outlier_rate, jitter_deg=args.jitter_deg,
                               wavelengths_nm=args.spectral, truth=truth)
-    serve_device(device, args.listen, args.fault_rate, args.stall, args.hangup_after, args.reset_after)
+    serve_device(device, args.listen, args.fault_rate, args.stall, args.hangup_after, args.reset_after,
+                 stall_after=args.stall_after, drip=args.drip, drip_after=args.drip_after)
     return ExitCode.OK
-
-
-def _log_to(path: str) -> None:
-    handler = logging.FileHandler(path)
-    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
-    device_log = logging.getLogger("usd_brdf.device")
-    device_log.addHandler(handler)
-    device_log.setLevel(logging.DEBUG)
 
 
 def _bar(total: int, done: int):
@@ -38,34 +33,61 @@ def _fail(message: str, code: ExitCode) -> int:
     return code
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM during a scan: handled as Ctrl-C is, with the resume hint."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and 0.001 <= value <= 3600):
+        raise argparse.ArgumentTypeError(f"expected seconds in [0.001, 3600], got {text!r}")
+    return value
+
+
+RESUME = "run again with --resume to continue"
+
+
 def cmd_acquire(args: argparse.Namespace) -> int:
-    from ..device.acquire import acquire
+    from ..device.acquire import acquire, device_log
     from ..device.driver import DeviceError, DeviceTimeout, Reflectometer, SettingError
-    from ..device.journal import JournalWriteError
+    from ..device.journal import StorageError
     from ..device.plan import load_plan
 
     plan = load_plan(args.plan)
-    if args.log:
-        _log_to(args.log)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if main_thread else None
     try:
-        device = Reflectometer(args.device, timeout=args.timeout)
+        with device_log(args.log):
+            try:
+                device = Reflectometer(args.device, timeout=args.timeout, sample_timeout=args.sample_timeout)
+            except DeviceTimeout as e:
+                return _fail(f"error: {e}", ExitCode.INTERRUPTED)
+            try:
+                result = acquire(device, plan, args.out, resume=args.resume, sample=args.sample,
+                                 operator=args.operator, progress=_bar)
+            finally:
+                device.close()
     except DeviceTimeout as e:
-        return _fail(f"error: {e}", ExitCode.INTERRUPTED)
-    try:
-        result = acquire(device, plan, args.out, resume=args.resume, sample=args.sample, operator=args.operator,
-                         progress=_bar)
-    except DeviceTimeout as e:
-        return _fail(f"interrupted: {e}; run again with --resume to continue", ExitCode.INTERRUPTED)
-    except KeyboardInterrupt:
-        return _fail("interrupted by the user; run again with --resume to continue", ExitCode.INTERRUPTED)
-    except JournalWriteError as e:
-        return _fail(f"error: {e}", ExitCode.STORAGE)
+        return _fail(f"interrupted: {e}; {RESUME}", ExitCode.INTERRUPTED)
+    except KeyboardInterrupt as e:
+        how = "SIGTERM" if isinstance(e, _Terminated) else "the user"
+        return _fail(f"interrupted by {how}; every sample taken is in the journal; {RESUME}", ExitCode.INTERRUPTED)
+    except StorageError as e:
+        return _fail(f"error: {e}; free space or fix the folder's permissions, then {RESUME}", ExitCode.STORAGE)
     except SettingError as e:
         return _fail(f"error: {args.plan}: [device] {e}", ExitCode.BAD_INPUT)
     except DeviceError as e:
         return _fail(f"device error: {e}", ExitCode.DEVICE)
     finally:
-        device.close()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     report(result)
     return ExitCode.OK
 
@@ -90,6 +112,11 @@ def add(sub) -> None:
                           "is upsampled by Smits (1999)")
     sim.add_argument("--fault-rate", type=float, default=0.0, help="link faults per reply")
     sim.add_argument("--stall", type=float, default=1.5, help="seconds a stalled reply is late (default 1.5)")
+    sim.add_argument("--stall-after", type=int, default=None, metavar="N",
+                     help="after N replies, every reply is --stall seconds late (a device too slow to use)")
+    sim.add_argument("--drip", type=float, default=0.0, metavar="SECONDS",
+                     help="send every reply one byte at a time, SECONDS apart (a device that drips bytes)")
+    sim.add_argument("--drip-after", type=int, default=0, metavar="N", help="start dripping after N replies")
     sim.add_argument("--hangup-after", type=int, default=None, metavar="N", help="drop the link once after N replies")
     sim.add_argument("--reset-after", type=int, default=None, metavar="N", help="reset the device once after N replies")
     sim.add_argument("--seed", type=int, help="defects' random seed (default: the preset's, else 0)")
@@ -103,6 +130,10 @@ def add(sub) -> None:
     acq.add_argument("--resume", action="store_true", help="continue the interrupted scan in DIR")
     acq.add_argument("--sample", help="the material sample's name (provenance)")
     acq.add_argument("--operator", help="who ran the scan (provenance; default: the login name)")
-    acq.add_argument("--timeout", type=float, default=0.5, help="seconds to wait for each reply (default 0.5)")
+    acq.add_argument("--timeout", type=_seconds, default=0.5,
+                     help="seconds the whole of each reply may take to arrive (default 0.5)")
+    acq.add_argument("--sample-timeout", type=_seconds, default=5.0,
+                     help="seconds one command with its retries, and one sample (moves and measurement), may "
+                          "take (default 5); a device slower than this is a fault (exit 6)")
     acq.add_argument("--log", metavar="FILE", help="write every line sent to and read from the device to FILE")
     acq.set_defaults(func=cmd_acquire)

@@ -65,7 +65,7 @@ class Command:
     @classmethod
     def parse(cls, body: str) -> "Command":
         parts = body.split()
-        if len(parts) < 2 or not parts[0].isdigit():
+        if len(parts) < 2 or not _decimal(parts[0]):
             raise FrameError(f"command body {body[:40]!r} is not '<seq> <VERB> ...'")
         return cls(int(parts[0]), parts[1].upper(), tuple(parts[2:]))
 
@@ -86,19 +86,26 @@ class Reply:
 
     @classmethod
     def parse(cls, body: str) -> "Reply":
-        parts = body.split(" ")
-        if len(parts) < 2 or not parts[0].isdigit() or parts[1] not in ("OK", "ERR"):
+        """A reply body; fields are separated by runs of spaces or tabs (a device that pads its
+        replies is still understood)."""
+        parts = body.split()
+        if len(parts) < 2 or not _decimal(parts[0]) or parts[1] not in ("OK", "ERR"):
             raise FrameError(f"reply body {body[:40]!r} is not '<seq> OK|ERR ...'")
         seq = int(parts[0])
         if parts[1] == "OK":
-            return cls(seq, True, tuple(p for p in parts[2:] if p))
-        if len(parts) < 4 or not parts[2].isdigit():
+            return cls(seq, True, tuple(parts[2:]))
+        if len(parts) < 4 or not _decimal(parts[2]):
             raise FrameError(f"error reply {body[:40]!r} is not '<seq> ERR <code> <NAME> ...'")
         return cls(seq, False, code=int(parts[2]), name=parts[3], message=" ".join(parts[4:]))
 
     @classmethod
     def error(cls, seq: int, code: ErrorCode, message: str = "") -> "Reply":
         return cls(seq, False, code=int(code), name=code.name, message=message)
+
+
+def _decimal(text: str) -> bool:
+    """An ASCII decimal number of at most 20 digits (a sequence number or an error code)."""
+    return 0 < len(text) <= 20 and text.isascii() and text.isdigit()
 
 
 def fmt_float(x: float) -> str:

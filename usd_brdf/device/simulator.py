@@ -21,7 +21,10 @@ one reads. Link faults draw from their own random stream.
 * detector saturation: readings above ``saturation`` (in f cos(theta_i), 1/sr) clip
   and are flagged;
 * link faults at ``fault_rate`` per reply: dropped, truncated or corrupted replies,
-  stalls longer than any sane timeout, device resets, corrupted commands.
+  stalls longer than any sane timeout, device resets, corrupted commands;
+* a slow device: after ``stall_after`` replies every reply is ``stall_s`` late, and
+  with ``drip_s`` every reply after ``drip_after`` is sent one byte at a time,
+  ``drip_s`` seconds apart (a failing UART, a congested bridge).
 """
 
 from __future__ import annotations
@@ -262,6 +265,9 @@ class Link:
     stall_s: float = 1.5
     hangup_after: int | None = None   # the link is lost for good (the process exits) after N replies
     reset_after: int | None = None
+    stall_after: int | None = None    # every reply after N replies is stall_s late
+    drip_s: float = 0.0               # seconds between the bytes of a reply (0: sent at once)
+    drip_after: int = 0               # replies sent whole before the dripping starts
     can_hang_up: bool = False         # TCP only: a pty cannot be unplugged and plugged in again
     replies: int = 0
     hang_up_now: bool = False
@@ -297,9 +303,22 @@ class Link:
         if fault == "corrupt":
             k = int(self.rng.integers(0, len(out) - 1))
             return out[:k] + bytes([out[k] ^ 0x20 or 0x41]) + out[k + 1:], 0.0
-        if fault == "stall":
+        if fault == "stall" or (self.stall_after is not None and self.replies > self.stall_after):
             return out, self.stall_s
         return out, 0.0
+
+    def dripping(self) -> bool:
+        """True when the current reply goes out one byte at a time."""
+        return self.drip_s > 0 and self.replies > self.drip_after
+
+    def send(self, write, out: bytes) -> None:
+        """Send ``out`` whole, or byte by byte ``drip_s`` apart."""
+        if not self.dripping():
+            write(out)
+            return
+        for k in range(len(out)):
+            write(out[k:k + 1])
+            time.sleep(self.drip_s)
 
     def link_lost_for_good(self) -> bool:
         return self.hangup_after is not None and self.replies >= self.hangup_after
@@ -332,7 +351,10 @@ def _pump(read_fd: int, write, link: Link, closed) -> bool:
             if delay:
                 time.sleep(delay)
             if out:
-                write(out)
+                try:
+                    link.send(write, out)
+                except OSError:  # the peer went away (a driver that gave up on a slow reply)
+                    return False
             if link.should_hang_up():
                 closed()
                 return True

@@ -47,9 +47,14 @@ def simulated_device(material: str | None = None, preset: str | os.PathLike | No
 
 def serve_device(device: SimulatedDevice, listen: tuple[str, int] | None = None, fault_rate: float = 0.0,
                  stall: float = 1.5, hangup_after: int | None = None, reset_after: int | None = None,
-                 announce=announce_line) -> None:
-    """Serve ``device`` until the link is closed or the process interrupted (returns then)."""
-    link = Link(device, fault_rate, device.seed, stall, hangup_after, reset_after)
+                 announce=announce_line, stall_after: int | None = None, drip: float = 0.0,
+                 drip_after: int = 0) -> None:
+    """Serve ``device`` until the link is closed or the process interrupted (returns then).
+
+    ``stall_after``: every reply after that many is ``stall`` s late; ``drip``: seconds between the
+    bytes of every reply after ``drip_after`` (:class:`~.simulator.Link`)."""
+    link = Link(device, fault_rate, device.seed, stall, hangup_after, reset_after, stall_after=stall_after,
+                drip_s=drip, drip_after=drip_after)
     try:
         if listen:
             serve_tcp(link, *listen, announce=announce)
