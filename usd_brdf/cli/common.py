@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 
 import numpy as np
 
 from ..errors import UsdBrdfError
+from ..progress import ProgressLines
 
-#: Seconds between progress lines when stderr is not a terminal (logs, CI).
-PROGRESS_EVERY_S = 10.0
 MAX_BANDS = 40
 
 
@@ -108,26 +106,6 @@ def report(result, energy=None) -> None:
     if note is not None:
         print(note.line, file=sys.stderr if note.is_warning else sys.stdout)
     print(result.summary())
-
-
-class ProgressLines:
-    """A progress bar for logs: one line every ``PROGRESS_EVERY_S`` seconds and at the end."""
-
-    def __init__(self, total: int, desc: str, unit: str, initial: int = 0):
-        self.total, self.desc, self.unit, self.n = total, desc, unit, initial
-        self.start = self.last = time.monotonic()
-
-    def update(self, k: int = 1) -> None:
-        self.n += k
-        now = time.monotonic()
-        if now - self.last >= PROGRESS_EVERY_S or self.n >= self.total:
-            self.last = now
-            pct = 100.0 * self.n / max(self.total, 1)
-            print(f"{self.desc}: {self.n:,}/{self.total:,} {self.unit}s ({pct:.0f}%), {now - self.start:.0f} s",
-                  file=sys.stderr, flush=True)
-
-    def close(self) -> None:
-        pass
 
 
 def progress_bar(total: int, desc: str, unit: str, initial: int = 0):

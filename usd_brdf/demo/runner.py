@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import UsdBrdfError
+from ..progress import ProgressLines
 
 MATERIAL = "silk"
 MATERIAL_PRIM = f"/Shot/Materials/{MATERIAL}"
@@ -99,6 +100,11 @@ class Runner:
         """Record the command line equivalent to a library call the stage makes (pasteable)."""
         shown = self.shown([str(a) for a in argv])
         record.command = (record.command + "\n" if record.command else "") + shown
+
+    def progress(self, desc: str, unit: str):
+        """A progress factory ``(total) -> bar`` for a library call: a line every 10 s under the stage."""
+        return lambda total, initial=0: ProgressLines(total, f"        {desc}", unit, initial,
+                                                      write=lambda line: self.echo(line, flush=True))
 
     def done(self, record: Stage, result):
         """``result.summary()`` is the stage's summary (paths inside the demo folder made relative)."""

@@ -340,7 +340,8 @@ def _render(ctx: Context, st, scene: Path, name: str, spp: int, context: str = "
                     "--display", png, *extra)
     settings = RenderSettings(res, res, spp, SEEDS[name], 8, os.cpu_count() or 1)
     ctx.run.done(st, render_to_file(scene, out, settings, overrides={MATERIAL_PRIM: get_model(model)} if model else None,
-                                    render_context=context, display=png))
+                                    render_context=context, display=png,
+                                    progress_factory=ctx.run.progress(f"render {name}", "path")))
     return out
 
 
