@@ -47,7 +47,7 @@ def test_a_missing_table_is_an_error(capsys, asset):
 def test_paths_that_escape_the_asset_are_errors(capsys, asset, path):
     _edit_table_path(asset, path)
     code, out, _ = run(capsys, "validate", asset / "cotton.usda")
-    assert code == ExitCode.FAIL and "table-path" in out
+    assert code == ExitCode.FAIL and "asset-inside-root" in out and path in out     # found before composing
 
 
 def test_a_symlink_pointing_outside_is_an_error(capsys, asset, tmp_path):
@@ -55,7 +55,7 @@ def test_a_symlink_pointing_outside_is_an_error(capsys, asset, tmp_path):
     os.replace(asset / "v001" / "tables" / "cotton.exr", outside)
     os.symlink(outside, asset / "v001" / "tables" / "cotton.exr")
     code, out, _ = run(capsys, "validate", asset / "cotton.usda")
-    assert code == ExitCode.FAIL and "table-inside-root" in out and str(outside) in out
+    assert code == ExitCode.FAIL and "asset-inside-root" in out and str(outside) in out     # found before composing
 
 
 def test_a_corrupt_table_and_a_missing_api(capsys, asset):

@@ -89,10 +89,12 @@ def _topology(mesh, prim, time, n_points: int, counts: np.ndarray) -> _Topology 
     indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(time) or [], dtype=np.int64)
     if n_points == 0 or len(counts) == 0:
         return None
-    if counts.sum() != len(indices) or (len(indices) and (indices.min() < 0 or indices.max() >= n_points)):
-        raise SceneError(f"{prim.GetPath()}: faceVertexCounts sum to {counts.sum()} and indices reach "
-                         f"{indices.max() if len(indices) else -1}; expected {len(indices)} indices below "
-                         f"{n_points} points")
+    if counts.sum() != len(indices):
+        raise SceneError(f"{prim.GetPath()}: faceVertexCounts sum to {counts.sum()}, but faceVertexIndices holds "
+                         f"{len(indices)} indices")
+    if len(indices) and (indices.min() < 0 or indices.max() >= n_points):
+        raise SceneError(f"{prim.GetPath()}: faceVertexIndices reach {indices.min()}..{indices.max()}; expected "
+                         f"0..{n_points - 1} (the points)")
     corners, faces = _fan(counts)
     if mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded:
         corners = corners[:, [0, 2, 1]]

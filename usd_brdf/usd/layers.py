@@ -39,6 +39,7 @@ MAX_DEPTH = 32
 MAX_LAYERS = 1000
 #: Layer formats read as crate (binary) when their first bytes say so.
 CRATE_MAGIC = b"PXR-USDC"
+MISSING = "does not resolve to a file"
 
 
 @dataclass(frozen=True)
@@ -48,7 +49,8 @@ class Problem:
     layer: Path
     authored: str
     message: str
-    kind: str = "asset"          # "asset" (a file), "layer" (a layer that was not read), "cycle"
+    kind: str = "asset"          # "asset" (a file refused), "missing" (a file not there), "layer" (a layer
+    #                              that was not read), "cycle" (a layer naming itself or closing a cycle)
 
     def line(self) -> str:
         return f"{self.layer}: @{self.authored}@ {self.message}"
@@ -67,7 +69,7 @@ class Walk:
     @property
     def layer_problems(self) -> list[Problem]:
         """Problems that make composing unsafe (a layer not read, a cycle)."""
-        return [p for p in self.problems if p.kind != "asset"]
+        return [p for p in self.problems if p.kind in ("layer", "cycle")]
 
     def require_clean(self, error: type[Exception] = UsdError) -> None:
         """Raise ``error`` with the first problem (and how many more) if there is any."""
@@ -180,12 +182,14 @@ class _Walker:
         try:
             st = os.stat(anchored)
         except OSError:
-            return None, "does not resolve to a file"
+            return None, MISSING
         real = anchored.resolve()
         if self.roots is not None and not self.inside(real, real=True):
             return None, f"resolves to {real} (symlinks followed), outside the {self.root_word} {self.where()}"
         if not stat.S_ISREG(st.st_mode):
             return None, f"is {file_kind(st.st_mode)}, not a regular file"
+        if st.st_size == 0:
+            return None, "is an empty file (0 bytes)"
         return anchored, None
 
 
@@ -223,7 +227,8 @@ def _visit(result: Walk, walker: _Walker, path: Path, layer, chain: list[Path], 
             if kind == "cycle" and authored not in arcs:
                 why = None          # assetInfo identifier, a clip: names a layer, composes nothing
         if why is not None:
-            result.problems.append(Problem(path, authored, why, kind))
+            missing = kind != "cycle" and why == MISSING
+            result.problems.append(Problem(path, authored, why, "missing" if missing and kind == "asset" else kind))
 
 
 def _package(target: Path, walker: _Walker, error) -> str | None:

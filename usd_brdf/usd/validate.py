@@ -16,7 +16,8 @@ Before anything is composed, the layers are read from their files
 sublayers), ``default-prim`` (it names a defaultPrim; a material asset's is a
 Material), and, when the file is a material asset (its root layer's defaultPrim is a
 Material or applies the API), ``asset-inside-root`` checks every asset path of every
-layer it names against the asset's folder: nothing outside it is opened; other files get
+layer it names against the asset's folder: nothing outside it is opened (a path that escapes
+stops there too: the validators could read it); other files get
 ``layer-stack`` (every layer they name is a readable regular file, no layer names itself
 or closes a cycle). A layer that was not read, or a cycle, stops there: the stage is not
 composed. A root layer that is missing, not a regular file, empty or unparsable is bad
@@ -111,7 +112,8 @@ def _layer_findings(path: Path) -> tuple[list[Finding], bool]:
     where = f"/{layer.defaultPrim}" if asset and layer.defaultPrim else str(path)
     rule = "asset-inside-root" if asset else "layer-stack"
     findings += [Finding("error", where, rule, p.line()) for p in result.problems]
-    return findings, not result.layer_problems
+    escaped = asset and any(p.kind == "asset" for p in result.problems)     # nothing outside is opened
+    return findings, not result.layer_problems and not escaped
 
 
 def is_material_asset(layer) -> bool:
