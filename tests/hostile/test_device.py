@@ -35,7 +35,7 @@ from usd_brdf.device.simulator import Defects, SimulatedDevice
 from tests.conftest import plan_text
 from tests.device.test_acquire import wait_until
 from tests.device.transcript import TranscriptTransport, ok
-from tests.hostile.util import HANG_SECONDS, SPECIAL, refuse, run_cli, special_file
+from tests.hostile.util import HANG_SECONDS, MEMORY_MB, SPECIAL, refuse, run_cli, special_file
 
 INTERRUPTED, STORAGE, DEVICE, BAD_INPUT = 4, 5, 6, 3
 CLI = [sys.executable, "-m", "usd_brdf.cli"]
@@ -278,6 +278,33 @@ def test_acquire_with_bad_replies_exits_6_naming_the_field(tmp_path, fake, field
     assert code == DEVICE, err
     one_line(err, "usd-brdf: device error:", "MEAS", message)
     assert not (tmp_path / "out" / RAW).exists()
+
+
+def replace_reply(verb, *fields):
+    def rewrite(cmd, reply):
+        return Reply(cmd.seq, True, fields).encode() if cmd.verb == verb else reply.encode()
+    return rewrite
+
+
+@pytest.mark.parametrize("verb, fields, message", [
+    ("IDN", ("usd_brdf", "SIM"), "IDN reply has 2 fields"),
+    ("DET", ("nan", "0.0"), "field position theta is nan"),
+    ("SRC", ("30.0",), "a move's reply has 1 fields"),
+    ("STATUS", ("homed=1", "channels="), "field channels is ''"),
+])
+def test_acquire_with_bad_command_replies_exits_6(tmp_path, fake, verb, fields, message):
+    dev = fake(rewrite=replace_reply(verb, *fields))
+    code, err, _, _ = acquire_cli(tmp_path, dev.url, small_plan(tmp_path), tmp_path / "out")
+    assert code == DEVICE, err
+    one_line(err, "usd-brdf: device error:", verb, message)
+
+
+def test_a_device_that_floods_one_endless_line_is_a_fault_within_memory(tmp_path, fake):
+    dev = fake(rewrite=lambda cmd, reply: b"x" * 200_000 if cmd.verb == "MEAS" else reply.encode())
+    code, err, peak, _ = acquire_cli(tmp_path, dev.url, small_plan(tmp_path), tmp_path / "out")
+    assert code == DEVICE, err
+    one_line(err, "usd-brdf: device error:", "MEAS")
+    assert peak < MEMORY_MB
 
 
 def test_replies_padded_with_spaces_are_understood(tmp_path, fake):
