@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 
 import pytest
 import serial
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from usd_brdf.device.driver import (
     DeviceError, DeviceTimeout, Reflectometer, SerialTransport, SettingError,
@@ -183,3 +186,38 @@ def test_a_link_that_will_not_come_back():
     dev = Reflectometer("transcript://", timeout=0.05, backoff=0.0, retries=2, transport=Gone([]))
     with pytest.raises(DeviceTimeout, match="the link is lost"):
         dev.home()
+
+
+class ChunkedPort:
+    """A port that delivers ``data`` in the given chunk sizes, one chunk per read."""
+
+    def __init__(self, data: bytes, sizes):
+        self.data, self.sizes = data, list(sizes)
+
+    @property
+    def in_waiting(self) -> int:
+        return min(self.sizes[0] if self.sizes else len(self.data), len(self.data))
+
+    def read(self, n: int) -> bytes:
+        n = min(n, self.in_waiting)
+        if self.sizes:
+            self.sizes.pop(0)
+        out, self.data = self.data[:n], self.data[n:]
+        return out
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+@settings(max_examples=200, deadline=None)
+@given(bodies=st.lists(st.text(st.characters(min_codepoint=33, max_codepoint=126), min_size=1, max_size=60),
+                       min_size=1, max_size=6),
+       sizes=st.lists(st.integers(1, 50), max_size=40))
+def test_the_transport_reassembles_lines_from_any_chunking(bodies, sizes):
+    lines = [frame(f"{k} OK {b}") for k, b in enumerate(bodies)]
+    t = SerialTransport("loop://", timeout=0.05)
+    t.port.close()
+    t.port = ChunkedPort(b"".join(lines), sizes)
+    got = [t.read_line(time.monotonic() + 5) for _ in lines]
+    assert got == lines
+    assert t.read_line(time.monotonic()) == b""  # nothing more, deadline passed: no wait

@@ -48,6 +48,10 @@ def small_plan(tmp_path: Path) -> Path:
     return path
 
 
+#: A rewrite's answer that makes the fake device send garbage without end.
+ENDLESS = b"<endless>"
+
+
 # --- a tiny fake device server ------------------------------------------------------------
 
 
@@ -89,7 +93,10 @@ class FakeDevice:
                 cmd = Command.parse(unframe(line + b"\n"))
                 out = self.rewrite(cmd, self.device.handle(cmd))
                 try:
-                    if out and self.drip_s and cmd.verb in self.drip_verbs:
+                    if out == ENDLESS:
+                        while not self.stopped.is_set():
+                            conn.sendall(b"x" * 4096)
+                    elif out and self.drip_s and cmd.verb in self.drip_verbs:
                         for k in range(len(out)):
                             if self.stopped.wait(self.drip_s):
                                 return
@@ -301,6 +308,14 @@ def test_acquire_with_bad_command_replies_exits_6(tmp_path, fake, verb, fields, 
 
 def test_a_device_that_floods_one_endless_line_is_a_fault_within_memory(tmp_path, fake):
     dev = fake(rewrite=lambda cmd, reply: b"x" * 200_000 if cmd.verb == "MEAS" else reply.encode())
+    code, err, peak, _ = acquire_cli(tmp_path, dev.url, small_plan(tmp_path), tmp_path / "out")
+    assert code == DEVICE, err
+    one_line(err, "usd-brdf: device error:", "MEAS")
+    assert peak < MEMORY_MB
+
+
+def test_a_device_that_never_stops_sending_is_a_fault(tmp_path, fake):
+    dev = fake(rewrite=lambda cmd, reply: ENDLESS if cmd.verb == "MEAS" else reply.encode())
     code, err, peak, _ = acquire_cli(tmp_path, dev.url, small_plan(tmp_path), tmp_path / "out")
     assert code == DEVICE, err
     one_line(err, "usd-brdf: device error:", "MEAS")

@@ -119,9 +119,13 @@ class SerialTransport:
         return line
 
     def discard_input(self) -> None:
+        """Drop what has arrived, for at most :data:`POLL_S` (pyserial's own reset of a socket would
+        read for ever from a device that never stops sending); stale lines left are dropped by number."""
         self._buf = b""
+        stop = time.monotonic() + self.POLL_S
         try:
-            self.port.reset_input_buffer()
+            while time.monotonic() < stop and (waiting := self.port.in_waiting):
+                self.port.read(min(waiting, MAX_LINE + 1))
         except (serial.SerialException, OSError) as e:
             raise DeviceTimeout(f"{self.url}: link lost: {e}") from None
 
