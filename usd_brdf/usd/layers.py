@@ -23,14 +23,16 @@ be readable: its failure raises ``error``.
 from __future__ import annotations
 
 import os
+import re
 import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..readers import file_kind, open_regular, read_regular_text
 from . import UsdError, register, tf_error_message
-from .paths import URL
 
+#: An asset path that is a URL (``file:``, ``http:``...).
+URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
 #: Largest layer file read (text or crate): 256 MiB.
 MAX_LAYER_BYTES = 1 << 28
 #: Deepest chain of layers naming layers (root = 1).

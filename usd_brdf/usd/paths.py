@@ -16,10 +16,9 @@ all use these rules.
 from __future__ import annotations
 
 import os
-import re
 from pathlib import Path
 
-URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*:")
+from .layers import URL, walk
 
 
 def authored_problem(authored: str) -> str | None:
@@ -37,8 +36,6 @@ def escapes(layer_path: str | os.PathLike, root: str | os.PathLike | None = None
     (default: the layer's folder), or closes a cycle of layers; layers are read from their
     files (:func:`usd_brdf.usd.layers.walk`), nothing is composed and nothing outside the
     root is opened. An empty list means the asset is self-contained."""
-    from .layers import walk
-
     layer_path = Path(layer_path)
     root = Path(root) if root is not None else layer_path.resolve().parent
     return [p.line() for p in walk(layer_path, [root], relative_only=True).problems]
