@@ -73,7 +73,11 @@ def test_raw_view_selection_becomes_an_edit_list_that_clean_applies(browser, tmp
     assert "3 to exclude" in page.inner_text("#status")
     with page.expect_download() as dl:
         page.click("#save")
+    assert dl.value.suggested_filename == "raw.manual-edits.json"     # never clean's own raw.edits.json
     dl.value.save_as(tmp_path / "edits.json")
+    titles = page.evaluate("Array.from(document.querySelectorAll('#slices .xtitle, #slices .ytitle, "
+                           "#lobe .cbtitle')).map((e) => e.textContent)")
+    assert "theta_o [deg]" in titles and any(t.startswith("f (mean of") for t in titles), titles
     assert errors == []
     edits = read_edits(tmp_path / "edits.json")
     assert edits.operations[0]["op"] == "exclude" and edits.operations[0]["ids"] == sorted(ids)
@@ -82,6 +86,10 @@ def test_raw_view_selection_becomes_an_edit_list_that_clean_applies(browser, tmp
     cleaned = read_raw_npz(tmp_path / "clean.npz")
     excluded = set(cleaned.ids[(cleaned.flags & Flag.MANUAL_EXCLUDED) != 0].tolist())
     assert excluded == set(ids)
+
+
+def window_data(page) -> list:
+    return page.evaluate("window.usdBrdfView.data.incidents")
 
 
 def test_table_view_renders_without_errors(browser, tmp_path):
@@ -94,3 +102,6 @@ def test_table_view_renders_without_errors(browser, tmp_path):
     values = np.array(page.evaluate("document.getElementById('slices').data[0].y"), dtype=float)
     assert len(values) == 90 and np.all(values > 0)
     assert errors == []
+    # the slider offers only incident directions inside the table's theta_i axis
+    offered = [i["theta_i_deg"] for i in window_data(page)]
+    assert max(offered) <= np.degrees(table.axis("theta_i").values.max()) + 1e-6

@@ -37,7 +37,7 @@ from . import PLOT_KINDS  # noqa: E402
 
 KINDS = PLOT_KINDS
 VALUE_CMAP = "viridis"
-AZIMUTH_CMAP = "twilight"
+AZIMUTH_CMAP = "turbo"   # planes get colours by rank, far apart along a non-cyclic map
 NEAR_DEG = 3.0  # a measured incident direction this close counts as the one asked for
 
 
@@ -93,24 +93,44 @@ def plot_runs(samples: RawSamples, theta_i, phi_i, out, log=True, channel=None, 
     g = nearest_incident(samples, theta_i, phi_i)
     k = _channel(samples.channels, channel)
     fig, ax = plt.subplots(figsize=(8.5, 5.0), constrained_layout=True)
-    cmap = plt.get_cmap(AZIMUTH_CMAP)
-    for run in g.runs:
+    colours = _plane_colours([run.phi_o for run in g.runs])
+    for run, colour in zip(g.runs, colours):
         idx = run.index
         t, v = np.degrees(samples.theta_o[idx]), _value(samples.values[idx], k)
         bad = (samples.flags[idx] & Flag.excluded()) != 0
-        colour = cmap((run.phi_o % (2 * np.pi)) / (2 * np.pi))
         ax.plot(t[~bad], v[~bad], "-o", ms=2.5, lw=0.9, color=colour)
         if table is not None:
             _table_curve(ax, table, g.theta_i, g.phi_i, run.phi_o, k, colour)
         if np.any(bad):
             ax.plot(t[bad], np.maximum(v[bad], 1e-9), "x", color="crimson", ms=7, mew=1.6)
     ax.plot([], [], "x", color="crimson", label="flagged (outlier, excluded, saturated)")
+    if table is not None:
+        ax.plot([], [], "-", color="grey", lw=1.4, label="resampled table")
     ax.legend(loc="upper right", fontsize=8)
-    sm = plt.cm.ScalarMappable(norm=Normalize(0, 360), cmap=cmap)
-    fig.colorbar(sm, ax=ax, label="plane azimuth phi_o [deg]")
+    _plane_colourbar(fig, ax, [run.phi_o for run in g.runs], colours)
     _axes_runs(ax, samples.channels, k, log)
     _title(ax, "raw samples per azimuth plane", g.theta_i, g.phi_i)
     _save(fig, out)
+
+
+def _plane_colours(phis) -> list:
+    """One colour per plane, by rank along :data:`AZIMUTH_CMAP` (neighbours in azimuth differ)."""
+    cmap = plt.get_cmap(AZIMUTH_CMAP)
+    n = len(phis)
+    return [cmap(0.05 + 0.9 * r / max(n - 1, 1)) for r in range(n)]
+
+
+def _plane_colourbar(fig, ax, phis, colours) -> None:
+    """A discrete colour bar: one swatch per plane, labelled with its azimuth (every other when many)."""
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    n = len(phis)
+    sm = plt.cm.ScalarMappable(norm=BoundaryNorm(np.arange(n + 1) - 0.5, n), cmap=ListedColormap(colours))
+    bar = fig.colorbar(sm, ax=ax, label="plane azimuth phi_o [deg]")
+    step = 1 if n <= 16 else 2
+    bar.set_ticks(np.arange(0, n, step))
+    bar.set_ticklabels([f"{np.degrees(p) % 360:.0f}" for p in phis][::step])
+    bar.ax.tick_params(labelsize=7)
 
 
 def _axes_runs(ax, channels, k, log):
@@ -135,7 +155,6 @@ def plot_compare(samples: RawSamples | None, table: BrdfTable, theta_i, phi_i, o
     """Raw samples (green) over the table's curves; curves alone where nothing was measured."""
     k = _channel(table.channels, channel)
     fig, ax = plt.subplots(figsize=(8.5, 5.0), constrained_layout=True)
-    cmap = plt.get_cmap(AZIMUTH_CMAP)
     measured = None
     if samples is not None:
         try:
@@ -144,22 +163,22 @@ def plot_compare(samples: RawSamples | None, table: BrdfTable, theta_i, phi_i, o
             measured = None
     if measured is not None:
         theta_i, phi_i = measured.theta_i, measured.phi_i
-        for run in measured.runs:
+        phis = [run.phi_o for run in measured.runs]
+        for run, colour in zip(measured.runs, _plane_colours(phis)):
             idx = run.index[(samples.flags[run.index] & Flag.excluded()) == 0]
-            colour = cmap((run.phi_o % (2 * np.pi)) / (2 * np.pi))
             _table_curve(ax, table, theta_i, phi_i, run.phi_o, k, colour)
             ax.plot(np.degrees(samples.theta_o[idx]), _value(samples.values[idx], k), "o", ms=3,
                     color="limegreen", mec="darkgreen", mew=0.4)
         ax.plot([], [], "o", color="limegreen", mec="darkgreen", label="raw samples")
         note = "measured incident direction"
     else:
-        for p in planes_deg:
-            phi_o = (np.radians(p) + phi_i) % (2 * np.pi)
-            _table_curve(ax, table, theta_i, phi_i, phi_o, k, cmap(phi_o / (2 * np.pi)))
+        phis = [(np.radians(p) + phi_i) % (2 * np.pi) for p in planes_deg]
+        for phi_o, colour in zip(phis, _plane_colours(phis)):
+            _table_curve(ax, table, theta_i, phi_i, phi_o, k, colour)
         note = "incident direction never measured: table only"
     ax.plot([], [], "-", color="grey", label="resampled table")
     ax.legend(loc="upper right", fontsize=8, title=note, title_fontsize=8)
-    fig.colorbar(plt.cm.ScalarMappable(norm=Normalize(0, 360), cmap=cmap), ax=ax, label="plane azimuth phi_o [deg]")
+    _plane_colourbar(fig, ax, phis, _plane_colours(phis))
     _axes_runs(ax, table.channels, k, log)
     _title(ax, "raw samples over the table", theta_i, phi_i)
     _save(fig, out)
@@ -222,7 +241,9 @@ def plot_polar(source, theta_i, phi_i, out, log=True, channel=None):
         theta_i, phi_i, k, idx, v = _raw_incident(source, theta_i, phi_i, channel)
         norm = _norm(v, log)
         mesh = ax.scatter(source.phi_o[idx], np.degrees(source.theta_o[idx]), c=v, s=9, cmap=VALUE_CMAP, norm=norm)
-    ax.plot([phi_i + np.pi], [np.degrees(theta_i)], "+", color="white", ms=12, mew=1.5)  # mirror direction
+    mirror = ([phi_i + np.pi], [np.degrees(theta_i)])
+    ax.plot(*mirror, "+", color="black", ms=16, mew=4.0, zorder=6)     # a white cross on a black one:
+    ax.plot(*mirror, "+", color="white", ms=14, mew=1.6, zorder=7)     # seen on any colour
     _polar_theta_axis(ax)
     ax.set_xlabel("phi_o [deg] around, theta_o [deg] outward; + marks the mirror direction", fontsize=8)
     fig.colorbar(mesh, ax=ax, shrink=0.8, label=_label(channels, k))
@@ -232,7 +253,7 @@ def plot_polar(source, theta_i, phi_i, out, log=True, channel=None):
 
 def plot_lobe(source, theta_i, phi_i, out, log=False, channel=None):
     """The 3D lobe: the surface f(wi, wo) * wo, coloured by f."""
-    fig = plt.figure(figsize=(7.0, 6.0), constrained_layout=True)
+    fig = plt.figure(figsize=(8.0, 6.8), constrained_layout=True)
     ax = fig.add_subplot(projection="3d")
     channels = source.channels
     if isinstance(source, BrdfTable):
@@ -254,13 +275,23 @@ def plot_lobe(source, theta_i, phi_i, out, log=False, channel=None):
     span = ax.get_zlim()[1]
     ax.plot([0, wi[0] * span], [0, wi[1] * span], [0, wi[2] * span], color="orange", lw=2, label="wi (light)")
     ax.legend(loc="upper left", fontsize=8)
-    unit = "[1/sr]" if not log else "[decades of f above 1e-4 of its peak]"
-    ax.set_xlabel(f"f wo_x, x = warp {unit}", fontsize=8)
-    ax.set_ylabel(f"f wo_y {unit}", fontsize=8)
-    ax.set_zlabel(f"f wo_z {unit}", fontsize=8)
+    _equal_aspect(ax)
+    unit = "radius f in 1/sr" if not log else "radius: decades of f above 1e-4 of its peak"
+    ax.set_xlabel("x (warp)", fontsize=8, labelpad=6)
+    ax.set_ylabel("y", fontsize=8, labelpad=6)
+    ax.set_zlabel("z (normal)", fontsize=8, labelpad=6)
+    ax.tick_params(labelsize=7)
+    fig.text(0.02, 0.02, f"the surface r(wo) wo, {unit}", fontsize=8)
     fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=VALUE_CMAP), ax=ax, shrink=0.6, label=_label(channels, k))
     _title(ax, "lobe f(wi, wo) wo", theta_i, phi_i)
     _save(fig, out)
+
+
+def _equal_aspect(ax) -> None:
+    """One unit is one unit on all three axes (a lobe keeps its shape), the box fitted to the data."""
+    lo = np.array([ax.get_xlim()[0], ax.get_ylim()[0], ax.get_zlim()[0]])
+    hi = np.array([ax.get_xlim()[1], ax.get_ylim()[1], ax.get_zlim()[1]])
+    ax.set_box_aspect(np.maximum(hi - lo, 1e-9))
 
 
 def plot_coverage(samples: RawSamples, out, **_):
@@ -276,6 +307,10 @@ def plot_coverage(samples: RawSamples, out, **_):
                    linewidth=0.6, zorder=5)
     bad = (samples.flags & Flag.excluded()) != 0
     ax.scatter(samples.phi_o[bad], np.degrees(samples.theta_o[bad]), s=14, marker="x", color="crimson", zorder=6)
+    ax.scatter([], [], s=8, color="grey", label="outgoing samples (colour: their incident direction)")
+    ax.scatter([], [], s=70, marker="*", color="grey", edgecolor="black", linewidth=0.6, label="incident direction")
+    ax.scatter([], [], s=14, marker="x", color="crimson", label="flagged (not used)")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=3, fontsize=7, frameon=False)
     _polar_theta_axis(ax)
     ax.set_title(f"coverage: {len(samples)} samples, {len(groups)} incident directions (stars), "
                  f"{int(bad.sum())} flagged (x)", fontsize=10)

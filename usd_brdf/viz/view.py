@@ -54,13 +54,23 @@ def _raw_data(samples: RawSamples) -> list[dict[str, Any]]:
     return incidents
 
 
+def _table_incidents(table: BrdfTable) -> tuple[float, ...]:
+    """The slider's theta_i (deg) within the table's own theta_i axis, when it has one."""
+    names = [a.name for a in table.axes]
+    if "theta_i" not in names:
+        return TABLE_THETA_I_DEG
+    values = np.degrees(table.axis("theta_i").values)
+    inside = tuple(t for t in TABLE_THETA_I_DEG if values.min() - 1e-6 <= t <= values.max() + 1e-6)
+    return inside or (float(np.round(values[len(values) // 2], 2)),)
+
+
 def _table_data(table: BrdfTable) -> list[dict[str, Any]]:
     isotropic = table.parameterization.endswith("Isotropic")
     incidents = []
     theta_o = np.radians(np.linspace(0.0, 89.0, 90))
     tt, pp = np.meshgrid(np.radians(np.linspace(0.0, 89.0, 30)), np.radians(np.linspace(0.0, 360.0, 49)),
                          indexing="ij")
-    for ti in TABLE_THETA_I_DEG:
+    for ti in _table_incidents(table):
         for pi_ in ((0.0,) if isotropic else (0.0, 45.0, 90.0, 135.0)):
             wi = spherical_to_direction(np.radians(ti), np.radians(pi_))
             runs = []
@@ -171,8 +181,8 @@ _SCRIPT = r"""
                     marker: { symbol: 'x', size: 9, color: 'crimson' } });
     }
     const layout = { title: { text: 'f against theta_o per azimuth plane', font: { size: 13 } },
-                     xaxis: { title: 'theta_o [deg]', range: [0, 90] },
-                     yaxis: { title: 'f (mean of ' + data.channels.join(',') + ') [1/sr]',
+                     xaxis: { title: { text: 'theta_o [deg]' }, range: [0, 90] },
+                     yaxis: { title: { text: 'f (mean of ' + data.channels.join(',') + ') [1/sr]' },
                               type: $('log').checked ? 'log' : 'linear' },
                      dragmode: isRaw ? 'lasso' : 'zoom', margin: { t: 40, r: 10 }, legend: { font: { size: 9 } } };
     Plotly.react('slices', traces, layout, { displaylogo: false, responsive: true });
@@ -185,16 +195,16 @@ _SCRIPT = r"""
       const s = inc.surface, n = s.shape[1];
       const grid = (a) => { const g = []; for (let i = 0; i < s.shape[0]; i++) g.push(a.slice(i * n, (i + 1) * n)); return g; };
       trace = { type: 'surface', x: grid(s.x), y: grid(s.y), z: grid(s.z), surfacecolor: grid(s.value),
-                colorscale: 'Viridis', colorbar: { title: 'f [1/sr]' } };
+                colorscale: 'Viridis', colorbar: { title: { text: 'f [1/sr]' } } };
     } else {
       const l = inc.lobe, keep = l.ids.map((id, k) => $('show-flagged').checked || !isFlagged(id, l.flagged[k]));
       const pick = (a) => a.filter((_, k) => keep[k]);
       trace = { type: 'scatter3d', mode: 'markers', x: pick(l.x), y: pick(l.y), z: pick(l.z),
-                marker: { size: 2.5, color: pick(l.value), colorscale: 'Viridis', colorbar: { title: 'f [1/sr]' } } };
+                marker: { size: 2.5, color: pick(l.value), colorscale: 'Viridis', colorbar: { title: { text: 'f [1/sr]' } } } };
     }
     Plotly.react('lobe', [trace], { title: { text: '3D lobe f(wi, wo) wo', font: { size: 13 } },
                                     margin: { t: 40, l: 0, r: 0, b: 0 },
-                                    scene: { xaxis: { title: 'x (warp)' }, yaxis: { title: 'y' }, zaxis: { title: 'z' } } },
+                                    scene: { xaxis: { title: { text: 'x (warp)' } }, yaxis: { title: { text: 'y' } }, zaxis: { title: { text: 'z (normal)' } } } },
                  { displaylogo: false, responsive: true });
   }
 
@@ -233,7 +243,7 @@ _SCRIPT = r"""
     const blob = new Blob([JSON.stringify(editList(), null, 2)], { type: 'application/json' });
     const a = document.createElement('a');
     a.href = URL.createObjectURL(blob);
-    a.download = (data.name || 'view') + '.edits.json';
+    a.download = (data.name || 'view') + '.manual-edits.json';   // not clean's own CLEAN.edits.json
     document.body.appendChild(a); a.click(); a.remove();
   });
 
