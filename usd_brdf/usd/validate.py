@@ -111,7 +111,9 @@ def _layer_findings(path: Path) -> tuple[list[Finding], bool]:
     result = walk(path, [path.resolve().parent] if asset else None, relative_only=asset)
     where = f"/{layer.defaultPrim}" if asset and layer.defaultPrim else str(path)
     rule = "asset-inside-root" if asset else "layer-stack"
-    findings += [Finding("error", where, rule, p.line()) for p in result.problems]
+    # A shot's missing files are UsdValidation's (composition errors, missing references) to report.
+    problems = [p for p in result.problems if asset or p.kind != "missing"]
+    findings += [Finding("error", where, rule, p.line()) for p in problems]
     escaped = asset and any(p.kind == "asset" for p in result.problems)     # nothing outside is opened
     return findings, not result.layer_problems and not escaped
 
