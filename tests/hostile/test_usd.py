@@ -477,3 +477,47 @@ def test_any_bytes_as_a_layer_are_a_verdict_or_one_line(tmp_path, data):
         assert "\n" not in str(exc) and "any.usda" in str(exc)
     else:
         assert result.verdict in ("pass", "warn", "fail")
+
+
+@pytest.fixture(scope="module")
+def small_crate(tmp_path_factory) -> bytes:
+    from pxr import Sdf, Usd, UsdGeom, Vt
+
+    path = tmp_path_factory.mktemp("crate") / "m.usdc"
+    stage = Usd.Stage.CreateNew(str(path))
+    mesh = UsdGeom.Mesh.Define(stage, "/M")
+    mesh.GetFaceVertexCountsAttr().Set(Vt.IntArray([3] * 50))
+    mesh.GetFaceVertexIndicesAttr().Set(Vt.IntArray([0, 1, 2] * 50))
+    mesh.GetPointsAttr().Set([(0, 0, 0), (1, 0, 0), (0, 1, 0)])
+    anim = mesh.GetPrim().CreateAttribute("anim", Sdf.ValueTypeNames.IntArray)
+    anim.Set(Vt.IntArray(list(range(70))), 1.0)
+    stage.Save()
+    return path.read_bytes()
+
+
+def test_crate_array_sizes_are_read_from_the_headers(tmp_path, small_crate):
+    from usd_brdf.usd.crate import array_sizes
+
+    path = write(tmp_path / "m.usdc", small_crate)
+    assert sorted(array_sizes(path, ValueError)) == [3, 50, 70, 150]      # the time sample included
+
+
+@FAST
+@given(flips=st.lists(st.tuples(st.integers(0, 1 << 20), st.integers(1, 255)), min_size=1, max_size=8),
+       cut=st.none() | st.integers(8, 1 << 20))
+def test_a_damaged_crate_header_is_one_line_or_sizes(tmp_path, small_crate, flips, cut):
+    """Bit flips and truncation anywhere: the header reader answers with sizes or one line, never
+    a traceback or a hang (USD itself is not asked to read these files)."""
+    from usd_brdf.usd import UsdError
+    from usd_brdf.usd.crate import array_sizes
+
+    data = bytearray(small_crate)
+    for where, value in flips:
+        data[where % len(data)] ^= value
+    path = write(tmp_path / "d.usdc", bytes(data[:cut]))
+    try:
+        sizes = array_sizes(path, UsdError)
+    except UsdError as exc:
+        assert "\n" not in str(exc) and "d.usdc" in str(exc)
+    else:
+        assert all(isinstance(n, int) and n >= 0 for n in sizes)
