@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from usd_brdf.device.driver import (
-    DeviceError, DeviceTimeout, Reflectometer, SerialTransport, SettingError,
+    DeviceError, DeviceFault, DeviceTimeout, Reflectometer, SerialTransport, SettingError,
 )
 from usd_brdf.device.protocol import Command, ErrorCode, FrameError, Reply, frame, unframe
 from tests.device.transcript import TranscriptTransport, corrupted, err, ok, stale
@@ -221,3 +221,29 @@ def test_the_transport_reassembles_lines_from_any_chunking(bodies, sizes):
     got = [t.read_line(time.monotonic() + 5) for _ in lines]
     assert got == lines
     assert t.read_line(time.monotonic()) == b""  # nothing more, deadline passed: no wait
+
+
+def test_a_sample_slowed_by_earlier_commands_is_a_fault_not_silence():
+    def partial(seq):  # part of a line (what a dripping device shows), then the reply
+        return Reply(seq, True, ("30.0", "0.0")).encode()[:4]
+
+    def silent_past_the_deadline(seq):
+        time.sleep(0.1)
+        return b""
+
+    t = TranscriptTransport([("SRC 30.0 0.0", [partial, ok("30.0", "0.0")]),
+                             ("DET 30.0 180.0", [silent_past_the_deadline])])
+    dev = Reflectometer("transcript://", timeout=0.05, backoff=0.0, retries=0, transport=t, sample_timeout=0.05)
+    with pytest.raises(DeviceFault, match="DET: no complete, valid reply .*only 4 bytes"):
+        with dev.sample():
+            dev.move_source(math.radians(30), 0.0)
+            dev.move_detector(math.radians(30), math.pi)
+    t.assert_done()
+
+
+def test_silence_within_a_sample_is_a_timeout():
+    t = TranscriptTransport([("SRC 30.0 0.0", [None])] * 3)
+    dev = Reflectometer("transcript://", timeout=0.01, backoff=0.0, retries=2, transport=t)
+    with pytest.raises(DeviceTimeout, match="no valid reply to SRC after 3 attempts"):
+        with dev.sample():
+            dev.move_source(math.radians(30), 0.0)

@@ -215,6 +215,7 @@ class Reflectometer:
         self.transport = transport or SerialTransport(url, timeout)
         self._seq = itertools.count(1)
         self._deadline: float | None = None   # of the sample in progress (time.monotonic())
+        self._sample_heard: list[str] = []    # what the sample's commands heard that was not their reply
         self.commanded: dict[str, tuple[float, float]] = {}
         self.stats = {"commands": 0, "retries": 0, "stale": 0, "garbage": 0, "rehomed": 0, "reconnects": 0,
                       "bad_replies": 0, "wait_s": 0.0}
@@ -228,6 +229,7 @@ class Reflectometer:
     def sample(self):
         """One sample's commands (moves, measurement, any re-homing) must finish within ``sample_timeout``."""
         self._deadline = time.monotonic() + self.sample_timeout
+        self._sample_heard = []
         try:
             yield
         finally:
@@ -262,6 +264,8 @@ class Reflectometer:
                     log.warning("%s: %s reply refused: %s", self.url, verb, e)
                     reply = None
             if reply is not None:
+                if self._deadline is not None:
+                    self._sample_heard.extend(heard)
                 return reply
             self.stats["retries"] += 1
             log.info("%s: %s attempt %d got no valid reply; retrying", self.url, verb, attempt + 1)
@@ -278,6 +282,8 @@ class Reflectometer:
                                 f"(the link is lost ({lost}))")
         if why_bad is not None:
             raise DeviceFault(self.url, verb, f"reply refused after {attempts} attempts: {why_bad}")
+        if not heard and self._deadline is not None and time.monotonic() >= deadline:
+            heard = list(self._sample_heard)  # the sample's earlier, slow commands used up its time
         if heard:
             raise DeviceFault(self.url, verb, f"no complete, valid reply within the deadlines after {attempts} "
                                               f"attempts ({heard[-1]}; reply timeout {self.timeout:g} s, "
