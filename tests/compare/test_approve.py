@@ -83,7 +83,8 @@ photo = "wool_photo.exr"
 def test_a_batch_renders_compares_summarises_and_skips_what_did_not_change(capsys, batch):
     tmp_path, manifest = batch
     out = tmp_path / "review"
-    code, text, err = run_cli(capsys, "approve", manifest, "--out", out, "--workers", "2")
+    confine = ("--confine", tmp_path, "--confine", SHIPPED_PROBE.parent)   # the dome is the shipped probe
+    code, text, err = run_cli(capsys, "approve", manifest, "--out", out, "--workers", "2", *confine)
     assert code == ExitCode.FAIL, text + err                                    # the wool entry fails
     summary = json.loads((out / "summary.json").read_text())
     verdicts = {r["name"]: (r["verdict"], r["status"]) for r in summary["entries"]}
@@ -94,12 +95,12 @@ def test_a_batch_renders_compares_summarises_and_skips_what_did_not_change(capsy
         assert (out / name / "report" / "report.html").is_file() and (out / name / "render.exr").is_file()
     assert (out / "wool" / "bind.usda").is_file()
 
-    code, text, _ = run_cli(capsys, "approve", manifest, "--out", out, "--workers", "1")
+    code, text, _ = run_cli(capsys, "approve", manifest, "--out", out, "--workers", "1", *confine)
     assert code == ExitCode.FAIL and "sphere: pass (unchanged)" in text and "wool: fail (unchanged)" in text
 
     photo = tmp_path / "sphere_photo.exr"                         # a new plate: that entry runs again
     photo.write_bytes((out / "wool" / "render.exr").read_bytes())
-    code, text, _ = run_cli(capsys, "approve", manifest, "--out", out, "--workers", "1")
+    code, text, _ = run_cli(capsys, "approve", manifest, "--out", out, "--workers", "1", *confine)
     assert "sphere: fail (rendered)" in text and "wool: fail (unchanged)" in text
 
 

@@ -10,8 +10,8 @@ Each module parses its arguments, calls one library function, prints the result'
      file and the field); an approval entry that could not run
 4    interrupted: Ctrl-C or SIGTERM; acquire: the device went silent or the
      link was lost (``--resume`` continues)
-5    acquire: the journal could not be made durable (disk full, read-only)
-6    acquire: the device reported a fault a retry will not cure
+5    acquire: the journal, raw.npz or --log could not be written (disk full, read-only)
+6    acquire: a device fault, or replies that drip, stall or stay invalid past --sample-timeout
 10   verdict warn: compare, approve, validate (warnings)
 11   verdict fail: compare, approve, validate (errors), the demo's point not shown
 ==== =========================================================================

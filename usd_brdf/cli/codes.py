@@ -16,8 +16,8 @@ class ExitCode(IntEnum):
     USAGE = 2          # bad or missing arguments (argparse)
     BAD_INPUT = 3      # a file or value that fails its contract; an approval entry that could not run
     INTERRUPTED = 4    # interrupted: Ctrl-C or SIGTERM, a silent device or a lost link (acquire --resume continues)
-    STORAGE = 5        # acquire: the journal could not be made durable (disk full, read-only)
-    DEVICE = 6         # acquire: the device reported a fault that a retry will not cure
+    STORAGE = 5        # acquire: the journal, raw.npz or --log could not be written (disk full, read-only)
+    DEVICE = 6         # acquire: a device fault, or replies that drip, stall or stay invalid past --sample-timeout
     WARN = 10          # verdict: warnings (compare, approve, validate)
     FAIL = 11          # verdict: fail (compare, approve), errors found (validate), the demo's point not shown
 
@@ -31,6 +31,6 @@ def help_epilog() -> str:
     """The exit-code table for ``--help``."""
     return ("exit codes:\n  0    success, or the verdict pass\n  2    usage error\n  3    bad input (one line names "
             "the file and the field)\n  4    interrupted (Ctrl-C, SIGTERM, a silent device: acquire --resume "
-            "continues)\n  5    storage: the journal could not be made durable\n  6    device fault\n  10   verdict: "
+            "continues)\n  5    storage: the journal, raw.npz or --log could not be written\n  6    device fault: a fault, or replies that drip, stall or stay invalid\n  10   verdict: "
             "warn (compare, approve, validate)\n  11   verdict: fail (compare, approve), errors (validate), the demo's "
             "point not shown")

@@ -60,6 +60,14 @@ class Ball:
         return np.stack([right, np.cross(back, right), back])
 
 
+def _to_frame_edge(x0: float, y0: float, angle: float, w: int, h: int, margin: float = 2.0) -> float:
+    """Distance from (x0, y0) along ``angle`` to ``margin`` pixels inside the frame's edge."""
+    c, s = np.cos(angle), np.sin(angle)
+    limits = [((w - margin) - x0) / c if c > 1e-12 else (margin - x0) / c if c < -1e-12 else np.inf,
+              ((h - margin) - y0) / s if s > 1e-12 else (margin - y0) / s if s < -1e-12 else np.inf]
+    return float(min(limits))
+
+
 def detect_ball(photo: np.ndarray) -> tuple[tuple[float, float], float]:
     """The ball's centre (x, y) and radius in pixels, found in a linear photograph.
 
@@ -84,12 +92,13 @@ def detect_ball(photo: np.ndarray) -> tuple[tuple[float, float], float]:
         raise LightingError("mirror ball: no circle found; give --center X,Y and --radius R")
     x0, y0, r0 = (float(v) for v in circles[0][0])
     grad = np.hypot(*np.gradient(cv2.GaussianBlur(log.astype(np.float32), (0, 0), 1.0)))
-    radii = np.linspace(1.1 * r0, 0.9 * r0, 240)                  # from outside in
     points = []
     for a in np.linspace(0.0, 2.0 * np.pi, 720, endpoint=False):
-        xs, ys = x0 + radii * np.cos(a), y0 + radii * np.sin(a)
-        if xs.min() < 1 or ys.min() < 1 or xs.max() > w - 2 or ys.max() > h - 2:
+        outer = min(1.1 * r0, _to_frame_edge(x0, y0, a, w, h))     # a ball near the frame: search up to its edge
+        if outer < 0.95 * r0:
             continue
+        radii = np.linspace(outer, 0.9 * r0, 240)                   # from outside in
+        xs, ys = x0 + radii * np.cos(a), y0 + radii * np.sin(a)
         profile = map_coordinates(grad, [ys - 0.5, xs - 0.5], order=1)
         k = int(np.argmax(profile > 0.5 * profile.max()))          # the outermost strong edge
         k += int(np.argmax(profile[k:k + 8]))                       # its peak
@@ -166,7 +175,7 @@ def unwrap(photo: np.ndarray, ball: Ball, width: int = 1024, rim: float = DEFAUL
     if ball.radius < 4 or cx - ball.radius < -1 or cy - ball.radius < -1 or cx + ball.radius > w_img + 1 \
             or cy + ball.radius > h_img + 1:
         raise LightingError(f"mirror ball: centre {cx:g},{cy:g} radius {ball.radius:g} does not fit the "
-                            f"{w_img}x{h_img} image")
+                            f"{w_img}x{h_img} image; give the ball's --center X,Y and --radius R (pixels)")
     height = width // 2
     directions = latlong_directions(width, height)
     x, y, frac = ball_pixels(ball, directions)
