@@ -65,11 +65,11 @@ def main() -> int:
         colour.difference.delta_E_CIE2000(*lab)
         by_hand = time.perf_counter() - start
     print(json.dumps({"width": W, "height": H, "compare_s": round(total, 2), "target_s": 10.0,
-                      "within_target": total <= 10.0, "timings_s": report["timings_s"],
+                      "within_target": total <= 10.0, "timings_s": report.timings_s,
                       "libraries_by_hand_metrics_only_s": round(by_hand, 2),
                       "ratio_by_hand_to_ours": round(by_hand / total, 2), "report_bytes": size,
-                      "verdict": report["verdict"],
-                      "flip_mean": round(report["regions"]["frame"]["metrics"]["flip_mean"], 4)}))
+                      "verdict": report.verdict,
+                      "flip_mean": round(report.frame.metrics.flip_mean, 4)}))
     return 0
 
 
