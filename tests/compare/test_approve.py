@@ -95,8 +95,13 @@ def test_a_batch_renders_compares_summarises_and_skips_what_did_not_change(capsy
         assert (out / name / "report" / "report.html").is_file() and (out / name / "render.exr").is_file()
     assert (out / "wool" / "bind.usda").is_file()
 
+    first = {r["name"]: r for r in summary["entries"]}
     code, text, _ = run_cli(capsys, "approve", manifest, "--out", out, "--workers", "1", *confine)
-    assert code == ExitCode.FAIL and "sphere: pass (unchanged)" in text and "wool: fail (unchanged)" in text
+    assert code == ExitCode.FAIL and "sphere: pass (unchanged)" in text and "wool: fail (unchanged): frame: " in text
+    again = {r["name"]: r for r in json.loads((out / "summary.json").read_text())["entries"]}
+    for name in ("sphere", "wool"):                  # a skipped entry keeps its metrics and reasons
+        assert again[name]["flip_mean"] == first[name]["flip_mean"] and again[name]["reasons"] == first[name]["reasons"]
+    assert first["wool"]["reasons"] and f"{first['wool']['flip_mean']:.4f}" in (out / "index.html").read_text()
 
     photo = tmp_path / "sphere_photo.exr"                         # a new plate: that entry runs again
     photo.write_bytes((out / "wool" / "render.exr").read_bytes())

@@ -173,3 +173,10 @@ def test_the_typed_report_is_what_report_json_holds(tmp_path, frame):
     assert back.frame.metrics == report.frame.metrics and back.exposure_match == report.exposure_match
     assert back.images == report.images and set(report.images) >= {"cg", "photo", "flip"}
     assert report.region_lines()[0].startswith(f"frame: {report.frame.verdict}: FLIP mean")
+
+
+def test_report_json_is_strict_json():
+    from usd_brdf.compare.report import finite_json
+
+    assert finite_json({"a": float("-inf"), "b": [1.0, float("nan")], "c": (2, "x")}) == \
+        {"a": None, "b": [1.0, None], "c": [2, "x"]}

@@ -29,7 +29,8 @@ def cmd_approve(args: argparse.Namespace) -> int:
 
     summary = approve(args.manifest, args.out, scheduler=args.scheduler, workers=args.workers, confine=args.confine)
     for row in summary["entries"]:
-        print(f"{row['name']}: {row['verdict']} ({row['status']})" + (f": {row['error']}" if "error" in row else ""))
+        why = row.get("error") or "; ".join(row.get("reasons", []))
+        print(f"{row['name']}: {row['verdict']} ({row['status']})" + (f": {why}" if why else ""))
     print(f"{summary['verdict'].upper()}: wrote {Path(args.out) / 'index.html'}")
     return FOR_VERDICT[summary["verdict"]]
 

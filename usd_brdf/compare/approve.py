@@ -170,9 +170,7 @@ def run_entry(entry: dict, out_dir: str) -> dict:
     record = folder / "inputs.json"
     report_json = folder / "report" / "report.json"
     if record.is_file() and report_json.is_file() and json.loads(record.read_text()).get("digest") == digest:
-        previous = ApprovalReport.read(report_json)
-        return {"name": entry["name"], "verdict": previous.verdict, "status": "unchanged",
-                "report": f"{entry['name']}/report/report.html"}
+        return _row_from(entry["name"], ApprovalReport.read(report_json), "unchanged")
     overrides = {k: get_model(v) for k, v in (entry.get("models") or {}).items()}
     settings = RenderSettings(entry["res"][0], entry["res"][1], int(entry.get("spp", 64)), int(entry.get("seed", 0)),
                               int(entry.get("max_depth", 8)), threads=1)
@@ -184,9 +182,15 @@ def run_entry(entry: dict, out_dir: str) -> dict:
                      exposure_match=entry.get("exposure_match", "none"), display=entry.get("display"),
                      view=entry.get("view"), thresholds=entry.get("thresholds"), title=entry["name"])
     write_bytes_atomic(record, json.dumps({"digest": digest}).encode())
-    return {"name": entry["name"], "verdict": report.verdict, "status": "rendered",
-            "report": f"{entry['name']}/report/report.html", "render_s": round(result.seconds, 2),
-            "flip_mean": report.frame.metrics.flip_mean, "de2000_mean": report.frame.metrics.de2000_mean}
+    return {**_row_from(entry["name"], report, "rendered"), "render_s": round(result.seconds, 2)}
+
+
+def _row_from(name: str, report: ApprovalReport, status: str) -> dict:
+    """An entry's summary row from its report: the verdict, why (every region's reasons), the metrics."""
+    reasons = [f"{region}: {why}" for region, r in report.regions.items() for why in r.reasons]
+    return {"name": name, "verdict": report.verdict, "status": status, "report": f"{name}/report/report.html",
+            "reasons": reasons, "flip_mean": report.frame.metrics.flip_mean,
+            "de2000_mean": report.frame.metrics.de2000_mean}
 
 
 def approve(manifest: str | os.PathLike, out: str | os.PathLike, scheduler: str | None = None,

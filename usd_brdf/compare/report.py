@@ -11,6 +11,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -60,8 +61,21 @@ def _colour_bar() -> str:
             "is outlined in cyan.</p>")
 
 
+def finite_json(value):
+    """``value`` with every non-finite float as ``None``: report.json is strict JSON (no NaN or
+    -Infinity, which JSON does not have; a metric that cannot be computed reads null)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(v) for v in value]
+    return value
+
+
 def write_json(path: Path, report: dict) -> None:
-    write_bytes_atomic(path, (json.dumps(report, indent=2, sort_keys=True) + "\n").encode())
+    text = json.dumps(finite_json(report), indent=2, sort_keys=True, allow_nan=False)
+    write_bytes_atomic(path, (text + "\n").encode())
 
 
 def _data_uri(path: Path) -> str:

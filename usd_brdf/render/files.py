@@ -62,6 +62,20 @@ def check_settings(settings: RenderSettings, aovs: list[str]) -> None:
         raise UsdBrdfError(f"--aov: unknown {', '.join(unknown)}; known: {', '.join(AOVS)}")
 
 
+def check_display_view(display: str | None, view: str | None, ocio: str | None) -> None:
+    """Refuse an OCIO display or view the config lacks (before anything is rendered)."""
+    from ..color.ocio import config_uri, get_config
+
+    config = get_config(ocio)
+    display = display or config.getDefaultDisplay()
+    if display not in config.getDisplays():
+        raise UsdBrdfError(f"--display-name: {config_uri(ocio)} has no display {display!r} "
+                           f"(known: {', '.join(config.getDisplays())})")
+    if view is not None and view not in config.getViews(display):
+        raise UsdBrdfError(f"--view: display {display!r} has no view {view!r} (known: "
+                           f"{', '.join(config.getViews(display))})")
+
+
 def render_to_file(scene: str | os.PathLike, out: str | os.PathLike, settings: RenderSettings,
                    camera: str | None = None, overrides: dict | None = None, aovs: list[str] | None = None,
                    ocio: str | None = None, render_context: str = "usdBrdf", display: str | os.PathLike | None = None,
@@ -78,6 +92,8 @@ def render_to_file(scene: str | os.PathLike, out: str | os.PathLike, settings: R
     if max_triangles < 1:
         raise UsdBrdfError(f"--max-triangles: expected >= 1, found {max_triangles}")
     check_scene_files(scene, confine, max_triangles)
+    if display:
+        check_display_view(display_name, view, ocio)       # a typo is an error now, not after the render
     token = TRIANGLE_LIMIT.set(max_triangles)
     try:
         result = render_file(scene, settings, camera=camera, overrides=overrides, aovs=aovs, ocio=ocio,
