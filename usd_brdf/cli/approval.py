@@ -6,9 +6,7 @@ import argparse
 from pathlib import Path
 
 from .codes import FOR_VERDICT
-from .render import at_least
-
-positive_int = at_least(1)
+from .common import count as positive_int
 
 
 def cmd_compare(args: argparse.Namespace) -> int:

@@ -57,15 +57,23 @@ def bands(text: str) -> tuple[float, ...]:
     return tuple(float(start + k * step) for k in range(int(n + 1e-9) + 1))
 
 
-def count(text: str) -> int:
-    """A positive integer option (a limit)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
+def at_least(minimum: int):
+    """An argparse type: an integer of at least ``minimum`` (a usage error otherwise)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, found {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, found {value}")
+        return value
+
+    parse.__name__ = f"integer >= {minimum}"
+    return parse
+
+
+#: A positive integer option (a count, a limit).
+count = at_least(1)
 
 
 def limit_option(parser, name: str, default: int, what: str) -> None:

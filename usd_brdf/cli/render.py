@@ -7,7 +7,7 @@ import os
 
 from ..errors import UsdBrdfError
 from .codes import ExitCode
-from .common import progress_bar
+from .common import at_least, progress_bar
 
 
 def _overrides(items: list[str] | None) -> dict:
@@ -20,21 +20,6 @@ def _overrides(items: list[str] | None) -> dict:
             raise UsdBrdfError(f"--model: expected MATERIAL_PATH=MODEL, found {item!r}")
         overrides[prim] = get_model(name)
     return overrides
-
-
-def at_least(minimum: int):
-    """An argparse type: an integer of at least ``minimum`` (a usage error otherwise)."""
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, found {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, found {value}")
-        return value
-
-    parse.__name__ = f"integer >= {minimum}"
-    return parse
 
 
 def _bar(total: int):
