@@ -21,6 +21,6 @@ def add(sub) -> None:
                                     "resample, publish, bind, light, render, approve (exit 0 when the measured "
                                     "material passes and beats its fallback 2x, 11 when not, 3 bad input)")
     d.add_argument("out_dir", metavar="OUT_DIR", help="the result folder (replaced whole); open its index.html")
-    d.add_argument("--quick", action="store_true", help="a smaller scan and frame (<= 3 minutes on 2 cores)")
+    d.add_argument("--quick", action="store_true", help="a smaller scan and frame (about 5 minutes on 2 cores)")
     d.add_argument("--assets", help="the shipped assets folder (default: ./assets, else the source tree's)")
     d.set_defaults(func=cmd_demo)
