@@ -39,6 +39,15 @@ def check_end_marker(path: Path, format_name: str, what: str, error: type[Except
         raise error(f"{path}: {what} is truncated: no {format_name.upper()} end marker ({marker!r})")
 
 
+def _oiio_error(source) -> str:
+    """OpenImageIO's pending error message of ``source`` (the module or an ImageInput/Output);
+    a damaged file can make it bytes that are not UTF-8, which the binding cannot decode."""
+    try:
+        return source.geterror()
+    except UnicodeDecodeError:
+        return "(an error message that is not UTF-8)"
+
+
 def read_rgb(path: str | os.PathLike, what: str, error: type[Exception],
              max_pixels: int = MAX_PIXELS) -> tuple[np.ndarray, object]:
     """RGB float32 pixels (H, W, 3) as stored (grey repeated, alpha dropped) and the OIIO spec.
@@ -56,7 +65,7 @@ def read_rgb(path: str | os.PathLike, what: str, error: type[Exception],
     open_regular(path, what, error).close()
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        raise error(f"{path}: {what} cannot be opened as an image: {_first_line(oiio.geterror()) or 'unknown format'}")
+        raise error(f"{path}: {what} cannot be opened as an image: {_first_line(_oiio_error(oiio)) or 'unknown format'}")
     try:
         spec = inp.spec()
         if spec.width * spec.height > max_pixels or spec.width < 1 or spec.height < 1:
@@ -65,7 +74,7 @@ def read_rgb(path: str | os.PathLike, what: str, error: type[Exception],
         check_end_marker(path, inp.format_name(), what, error)
         pixels = inp.read_image(0, 0, 0, min(spec.nchannels, 3), oiio.FLOAT)
         if pixels is None or inp.has_error:
-            raise error(f"{path}: {what} is corrupt or truncated: {_first_line(inp.geterror()) or 'pixels unreadable'}")
+            raise error(f"{path}: {what} is corrupt or truncated: {_first_line(_oiio_error(inp)) or 'pixels unreadable'}")
     finally:
         inp.close()
     pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, -1)
@@ -102,9 +111,9 @@ def write_image(path: str | os.PathLike, pixels: np.ndarray, pixel_format, chann
     with atomic_path(path) as tmp:
         out = oiio.ImageOutput.create(str(tmp))
         if out is None:
-            raise error(f"{path}: cannot create an image writer: {oiio.geterror()}")
+            raise error(f"{path}: cannot create an image writer: {_oiio_error(oiio)}")
         ok = out.open(str(tmp), spec) and out.write_image(pixels)
-        err = out.geterror()
+        err = _oiio_error(out)
         out.close()
         if not ok:
             raise error(f"{path}: image write failed: {err}")
