@@ -19,8 +19,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
-
 from tests.conftest import REPO
 
 BLOCK = re.compile(r"^```(\w*)\n(.*?)^```", re.S | re.M)

@@ -22,30 +22,11 @@ RES, SPP, SEED = 256, 256, 7
 CLOTH, MATERIAL = "/Shot/Geo/Cloth", "/Shot/Materials/truth"
 
 
-def truth_layer(shot: Path, out: Path) -> None:
-    """A layer over ``shot`` binding the cloth to a Material only ``--model`` renders."""
-    from pxr import Sdf
-
-    layer = Sdf.Layer.CreateAnonymous(".usda")
-    layer.subLayerPaths.append(str(shot))
-    layer.defaultPrim = "Shot"
-    material = Sdf.CreatePrimInLayer(layer, MATERIAL)
-    material.specifier, material.typeName = Sdf.SpecifierDef, "Material"
-    material.nameParent.specifier, material.nameParent.typeName = Sdf.SpecifierDef, "Scope"
-    cloth = Sdf.CreatePrimInLayer(layer, CLOTH)
-    for spec in (cloth, cloth.nameParent, cloth.nameParent.nameParent):
-        spec.specifier = Sdf.SpecifierOver
-    cloth.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["MaterialBindingAPI"]))
-    rel = Sdf.RelationshipSpec(cloth, "material:binding", custom=False)
-    rel.targetPathList.Prepend(Sdf.Path(MATERIAL))
-    out.write_text(layer.ExportToString())
-
-
 def main() -> None:
     import OpenImageIO as oiio
     from scipy.ndimage import binary_erosion
 
-    from usd_brdf.demo.photography import PLATE_COLORSPACE, exposure_for, photograph
+    from usd_brdf.demo.photography import PLATE_COLORSPACE, exposure_for, photograph, truth_layer_text
     from usd_brdf.imageio import read_rgb, write_image
     from usd_brdf.models import get_model
     from usd_brdf.render.files import render_to_file
@@ -56,7 +37,7 @@ def main() -> None:
     folder = REPO / "assets" / "shot"
     with tempfile.TemporaryDirectory() as tmp:
         scene = Path(tmp) / "truth.usda"
-        truth_layer(folder / "shot.usda", scene)
+        scene.write_text(truth_layer_text(str(folder / "shot.usda"), MATERIAL, CLOTH))
         exr = Path(tmp) / "truth.exr"
         render_to_file(scene, exr, RenderSettings(RES, RES, SPP, SEED, 8, 2),
                        overrides={MATERIAL: get_model("silk_lining")})

@@ -110,7 +110,7 @@ def json_depth(text: str, chunk: int = 1 << 20) -> int:
 
 
 class _Refused(Exception):
-    pass
+    """Raised inside a JSON hook; turned into the caller's error with the file named."""
 
 
 def _int(text: str) -> int:

@@ -8,7 +8,7 @@ import pytest
 from usd_brdf.color.spectral import colour, spectral_to_rgb
 from usd_brdf.device.acquire import channels_color_space
 from usd_brdf.device.plan import parse_plan
-from usd_brdf.device.protocol import MAX_LINE, Command, Reply
+from usd_brdf.device.protocol import MAX_LINE, Command
 from usd_brdf.device.simulator import Defects, SimulatedDevice, simulate_raw
 from usd_brdf.models import get_model
 from usd_brdf.models.spectral import DEFAULT_WAVELENGTHS_NM, SpectralModel, smits_basis, smits_coefficients

@@ -13,7 +13,6 @@ import pytest
 
 from usd_brdf.device.simulator import Defects, simulate_raw
 from usd_brdf.imageio import write_image
-from usd_brdf.lighting import LightingError
 from usd_brdf.lighting.files import BallView, merge_bracket_file, unwrap_probe_file
 from usd_brdf.raw import write_raw_npz
 from usd_brdf.device.plan import parse_plan

@@ -233,9 +233,14 @@ def test_merl_flipped_sign_is_reported(tmp_path):
 @FAST
 @given(byte=st.integers(12, 12 + 3 * 4 * 4 * 8 * 8 - 1), bit=st.integers(0, 7))
 def test_merl_any_bit_flip_is_refused_or_in_range(tmp_path, byte, bit):
-    data = bytearray(merl_bytes())
+    _flipped_is_refused_or_in_range(merl_bytes(), tmp_path / "flip.binary", byte, bit)
+
+
+def _flipped_is_refused_or_in_range(original: bytes, path, byte: int, bit: int) -> None:
+    """``original`` with one bit flipped is refused in one line naming the file, or reads finite
+    values within [0, MAX_VALUE]."""
+    data = bytearray(original)
     data[byte] ^= 1 << bit
-    path = tmp_path / "flip.binary"
     path.write_bytes(bytes(data))
     try:
         with warnings.catch_warnings():
@@ -298,18 +303,7 @@ def test_mbsdf_negative_values_clamped_and_counted(tmp_path):
 @FAST
 @given(byte=st.integers(0, len(mbsdf_bytes()) - 1), bit=st.integers(0, 7))
 def test_mbsdf_any_bit_flip_is_refused_or_in_range(tmp_path, byte, bit):
-    data = bytearray(mbsdf_bytes())
-    data[byte] ^= 1 << bit
-    path = tmp_path / "flip.mbsdf"
-    path.write_bytes(bytes(data))
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            table = read_table(path)
-    except TableFormatError as e:
-        assert "\n" not in str(e) and str(path) in str(e)
-    else:
-        assert np.all(np.isfinite(table.values)) and 0 <= table.values.min() and table.values.max() <= MAX_VALUE
+    _flipped_is_refused_or_in_range(mbsdf_bytes(), tmp_path / "flip.mbsdf", byte, bit)
 
 
 @pytest.mark.parametrize("kind", SPECIAL)

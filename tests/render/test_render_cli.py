@@ -68,8 +68,9 @@ def test_the_same_seed_writes_the_same_pixels(capsys, tmp_path, scene):
     (["--model", "nonsense"], "--model: expected MATERIAL_PATH=MODEL"),
     (["--model", "/World/Looks/Gold=velvet"], "unknown model 'velvet'"),
     (["--camera", "/World/Nope"], "--camera /World/Nope: no such UsdGeom.Camera"),
-    (["--display", "x.png", "--view", "ACES 1.0 - SDR Vidoe"], "--view: display 'sRGB - Display' has no view"),
-    (["--display", "x.png", "--display-name", "sRGB"], "--display-name: "),
+    (["--display", "x.png", "--view", "ACES 1.0 - SDR Vidoe"],
+     "display 'sRGB - Display' has no view 'ACES 1.0 - SDR Vidoe'"),
+    (["--display", "x.png", "--display-name", "sRGB"], "unknown display 'sRGB'"),
 ])
 def test_bad_arguments_are_one_line_errors(capsys, tmp_path, scene, args, message):
     out = tmp_path / "x.exr"

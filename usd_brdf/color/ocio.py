@@ -83,12 +83,8 @@ def matrix(src: str, dst: str, uri: str | None = None) -> np.ndarray:
     return m
 
 
-def display_view(image: np.ndarray, src: str, display: str | None = None, view: str | None = None,
-                 uri: str | None = None) -> np.ndarray:
-    """``image`` through the config's display/view transform (default display and view), float32
-    display-referred values clipped to [0, 1]."""
-    import PyOpenColorIO as OCIO
-
+def check_display_view(display: str | None, view: str | None, uri: str | None = None) -> tuple[str, str]:
+    """The (display, view) to use (the config's defaults for None); an unknown one raises :class:`ColorError`."""
     config = get_config(uri)
     display = display or config.getDefaultDisplay()
     view = view or config.getDefaultView(display)
@@ -97,6 +93,17 @@ def display_view(image: np.ndarray, src: str, display: str | None = None, view: 
     if view not in config.getViews(display):
         raise ColorError(f"{config_uri(uri)}: display {display!r} has no view {view!r} "
                          f"(known: {', '.join(config.getViews(display))})")
+    return display, view
+
+
+def display_view(image: np.ndarray, src: str, display: str | None = None, view: str | None = None,
+                 uri: str | None = None) -> np.ndarray:
+    """``image`` through the config's display/view transform (default display and view), float32
+    display-referred values clipped to [0, 1]."""
+    import PyOpenColorIO as OCIO
+
+    config = get_config(uri)
+    display, view = check_display_view(display, view, uri)
     transform = OCIO.DisplayViewTransform(src=_check_space(config, src, uri), display=display, view=view)
     cpu = config.getProcessor(transform).getDefaultCPUProcessor()
     data = np.ascontiguousarray(image, dtype=np.float32).copy()

@@ -43,7 +43,7 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
             title: str | None = None, spatial: bool = True) -> ApprovalReport:
     """Compare, write the report folder ``out_dir``, return the report."""
     from .. import __version__
-    from ..color.ocio import config_uri, display_to_xyz, display_view, get_config, luminance
+    from ..color.ocio import config_uri, display_to_xyz, display_view, luminance
 
     replaceable_dir(out_dir, [cg, photo, mask, thresholds, ocio], legacy=REPORT_FILES)
     clock = _Clock()
@@ -71,14 +71,12 @@ def compare(cg: str | os.PathLike, photo: str | os.PathLike, out_dir: str | os.P
         cg_lin, y_cg = cg_lin * np.float32(scale), y_cg * scale
         exposure.update(scale=scale, stops=float(np.log2(scale)))
 
-    config = get_config(ocio)
-    display = display or config.getDefaultDisplay()
-    view = view or config.getDefaultView(display)
     from concurrent.futures import ThreadPoolExecutor
 
-    from ..color.ocio import ColorError
+    from ..color.ocio import ColorError, check_display_view
 
     try:
+        display, view = check_display_view(display, view, ocio)
         with ThreadPoolExecutor(2) as threads:          # OCIO's CPU processors release the GIL
             cg_disp, photo_disp = threads.map(lambda im: display_view(im, working, display, view, ocio),
                                               (cg_lin, photo_lin))

@@ -89,3 +89,24 @@ def exposure_for(radiance_working: np.ndarray, mask: np.ndarray, percentile: flo
     of white (the highlights on the costume are kept below clipping)."""
     peak = float(np.percentile(np.asarray(radiance_working).max(axis=-1)[mask], percentile))
     return level / max(peak, 1e-12)
+
+
+def truth_layer_text(sublayer: str, material: str, cloth: str) -> str:
+    """The photograph's world: a ``.usda`` over ``sublayer`` (the shot) binding ``cloth`` to a
+    Material ``material`` that only a ground-truth model renders (``render --model``);
+    nothing measured is in it. Authored with Sdf: every ancestor of the cloth is an ``over``."""
+    from pxr import Sdf
+
+    layer = Sdf.Layer.CreateAnonymous(".usda")
+    layer.subLayerPaths.append(sublayer)
+    layer.defaultPrim = "Shot"
+    spec = Sdf.CreatePrimInLayer(layer, material)
+    spec.specifier, spec.typeName = Sdf.SpecifierDef, "Material"
+    spec.nameParent.specifier, spec.nameParent.typeName = Sdf.SpecifierDef, "Scope"
+    target = Sdf.CreatePrimInLayer(layer, cloth)
+    for over in (target, target.nameParent, target.nameParent.nameParent):
+        over.specifier = Sdf.SpecifierOver
+    target.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["MaterialBindingAPI"]))
+    rel = Sdf.RelationshipSpec(target, "material:binding", custom=False)
+    rel.targetPathList.Prepend(Sdf.Path(material))
+    return layer.ExportToString()

@@ -53,6 +53,9 @@ class Context:
 # --- measurement ---------------------------------------------------------------------
 
 
+SAMPLE, OPERATOR = "silk lining (costume sample)", "usd-brdf demo"   # the scan's provenance
+
+
 def acquire_start(ctx: Context) -> None:
     """Start the simulator (a separate process, as an instrument is) and the scan; the scan
     runs in a background thread while the set is photographed, as on a shoot."""
@@ -74,9 +77,6 @@ def acquire_start(ctx: Context) -> None:
         st.summary = (f"simulator pid {pid} at {url}; scanning {len(scan_thread.plan):,} plan points ({plan.name}) "
                       f"in the background")
         st.outputs = ["scan/simulator.log"]
-
-
-SAMPLE, OPERATOR = "silk lining (costume sample)", "usd-brdf demo"
 
 
 class _Scan(threading.Thread):
@@ -137,14 +137,6 @@ def resample(ctx: Context) -> None:
         ctx.run.done(st, resample_file(clean_npz, ctx.settings.grid, table))
         st.outputs = [ctx.run.rel(table)]
     ctx.keep("table", "resampled table (EXR table layout)", table)
-
-
-@dataclass(frozen=True)
-class _Wrote:
-    path: Path
-
-    def summary(self) -> str:
-        return f"wrote {self.path}"
 
 
 def figures(ctx: Context) -> None:
@@ -402,26 +394,12 @@ def photograph(ctx: Context) -> None:
 def _truth_shot(ctx: Context) -> Path:
     """The real world of the demo: the shipped shot with the cloth bound to a Material
     that only the ground-truth model renders (``--model``); nothing measured is in it."""
-    from pxr import Sdf
-
     from ..atomic import write_bytes_atomic
+    from .photography import truth_layer_text
 
     path = ctx.path("shot", "shot_truth.usda")
-    layer = Sdf.Layer.CreateAnonymous(".usda")
-    layer.subLayerPaths.append(Path(os.path.relpath(ctx.assets / "shot" / "shot.usda", path.parent)).as_posix())
-    layer.defaultPrim = "Shot"
-    material = Sdf.CreatePrimInLayer(layer, MATERIAL_PRIM)
-    material.specifier = Sdf.SpecifierDef
-    material.typeName = "Material"
-    material.nameParent.specifier = Sdf.SpecifierDef
-    material.nameParent.typeName = "Scope"
-    cloth = Sdf.CreatePrimInLayer(layer, CLOTH_PRIM)
-    for spec in (cloth, cloth.nameParent, cloth.nameParent.nameParent):
-        spec.specifier = Sdf.SpecifierOver
-    cloth.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["MaterialBindingAPI"]))
-    rel = Sdf.RelationshipSpec(cloth, "material:binding", custom=False)
-    rel.targetPathList.Prepend(Sdf.Path(MATERIAL_PRIM))
-    write_bytes_atomic(path, layer.ExportToString().encode())
+    sublayer = Path(os.path.relpath(ctx.assets / "shot" / "shot.usda", path.parent)).as_posix()
+    write_bytes_atomic(path, truth_layer_text(sublayer, MATERIAL_PRIM, CLOTH_PRIM).encode())
     ctx.keep("usd", "the photograph's world (ground truth bound to the cloth)", path)
     return path
 

@@ -17,6 +17,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..color.ocio import check_display_view
 from ..errors import UsdBrdfError
 from .film import write_display_png, write_exr
 from .render import metadata, render_file
@@ -60,20 +61,6 @@ def check_settings(settings: RenderSettings, aovs: list[str]) -> None:
     unknown = sorted(set(aovs) - set(AOVS))
     if unknown:
         raise UsdBrdfError(f"--aov: unknown {', '.join(unknown)}; known: {', '.join(AOVS)}")
-
-
-def check_display_view(display: str | None, view: str | None, ocio: str | None) -> None:
-    """Refuse an OCIO display or view the config lacks (before anything is rendered)."""
-    from ..color.ocio import config_uri, get_config
-
-    config = get_config(ocio)
-    display = display or config.getDefaultDisplay()
-    if display not in config.getDisplays():
-        raise UsdBrdfError(f"--display-name: {config_uri(ocio)} has no display {display!r} "
-                           f"(known: {', '.join(config.getDisplays())})")
-    if view is not None and view not in config.getViews(display):
-        raise UsdBrdfError(f"--view: display {display!r} has no view {view!r} (known: "
-                           f"{', '.join(config.getViews(display))})")
 
 
 def render_to_file(scene: str | os.PathLike, out: str | os.PathLike, settings: RenderSettings,

@@ -46,11 +46,9 @@ def write_display_png(path: str | os.PathLike, image: np.ndarray, space: str, di
     Returns the (display, view) used."""
     import OpenImageIO as oiio
 
-    from ..color.ocio import display_view, get_config
+    from ..color.ocio import check_display_view, display_view
 
-    config = get_config(ocio)
-    display = display or config.getDefaultDisplay()
-    view = view or config.getDefaultView(display)
+    display, view = check_display_view(display, view, ocio)
     shown = display_view(image, space, display, view, ocio)
     write_image(path, np.round(shown * 255.0).astype(np.uint8), oiio.UINT8, None,
                 {"usdBrdf:display": display, "usdBrdf:view": view}, FilmError)

@@ -28,7 +28,7 @@ _TIME_SAMPLES = 46
 
 
 class _Bad(Exception):
-    pass
+    """A malformed crate structure; turned into one line naming the file."""
 
 
 def lz4_block(src: bytes, limit: int) -> bytes:

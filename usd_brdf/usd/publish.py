@@ -46,9 +46,6 @@ class Published:
     usdz: Path | None
     energy: object = None        # usd_brdf.table.energy.EnergyCheck of the table
 
-    def notes(self) -> list[str]:
-        return []
-
     def warnings(self, table: str) -> list[str]:
         """The energy-gain warning, if the table gains energy (publish never changes the table)."""
         if not (self.energy is not None and self.energy.gains):
