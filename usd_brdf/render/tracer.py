@@ -258,10 +258,12 @@ class Tracer:
     # --- images ---------------------------------------------------------------------
 
     def render_samples(self, settings: RenderSettings, sample_start: int, sample_stop: int,
-                       progress=None) -> np.ndarray:
+                       progress=None, stop=None) -> np.ndarray:
         """The sum over samples ``[sample_start, sample_stop)`` of every pixel's radiance,
         ``(height, width, 3)`` float64. Batches run on ``settings.threads`` threads; each
-        batch's pixel sums are independent of the split."""
+        batch's pixel sums are independent of the split. Once ``stop`` (a
+        ``threading.Event``) is set, batches not yet started are skipped: the caller drops
+        that incomplete result (an interrupted render, :mod:`.progressive`)."""
         w, h = settings.width, settings.height
         n_pix = w * h
         n_s = sample_stop - sample_start
@@ -270,6 +272,8 @@ class Tracer:
         out = np.zeros((n_pix, 3))
 
         def run(batch):
+            if stop is not None and stop.is_set():
+                return
             lo, hi = batch
             pixels = np.repeat(np.arange(lo, hi), n_s)
             samples = np.tile(np.arange(sample_start, sample_stop), hi - lo)
