@@ -1,4 +1,10 @@
-"""Counter-based random numbers: every sample is a pure function of its coordinates.
+"""Sample streams: every sample value is a pure function of its coordinates.
+
+Two streams give a path's numbers (:func:`stream`, chosen by ``RenderSettings.sampler``):
+
+* ``zsobol`` (:mod:`.sobol`): Owen-scrambled Sobol' points in Morton order, pbrt-v4's
+  ZSobolSampler; stratified in every pair of dimensions ``(2j, 2j + 1)``;
+* ``independent``: a hash per number, as below.
 
 ``uniform(seed, path, dim)`` hashes (seed, path index, dimension) to a float in
 [0, 1) with a SplitMix64-style finaliser (Steele et al., "Fast splittable
@@ -13,8 +19,18 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-DIMS_PER_BOUNCE = 8         # light choice, light sample (2), BSDF lobe, BSDF sample (2), roulette, spare
-CAMERA_DIMS = 2             # pixel jitter; bounce b starts at CAMERA_DIMS + b * DIMS_PER_BOUNCE
+from .sobol import layout, zsobol
+
+DIMS_PER_BOUNCE = 8
+CAMERA_DIMS = 2             # pixel jitter (a 2D pair); bounce b starts at CAMERA_DIMS + b * DIMS_PER_BOUNCE
+# The numbers of a bounce, as offsets from bounce_dim(b, 0). 2D samples start on an even
+# offset, so a low-discrepancy stream stratifies them jointly.
+LIGHT_SAMPLE = 0            # (2) the point on the chosen light
+BSDF_SAMPLE = 2             # (2) the direction within the chosen lobe
+LIGHT_CHOICE = 4            # which light
+LOBE_CHOICE = 5             # which BSDF lobe
+ROULETTE = 6                # Russian roulette; offset 7 is spare
+SAMPLERS = ("zsobol", "independent")
 
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
@@ -67,3 +83,37 @@ def uniforms(seed: int, path: np.ndarray, dim0: int, k: int) -> np.ndarray:
     out = np.empty((len(path), k))
     _uniforms(np.uint64(seed & 0xFFFFFFFFFFFFFFFF), path.astype(np.uint64), dim0, k, out)
     return out
+
+
+class IndependentStream:
+    """The hash stream: ``uniforms(path, dim0, k)`` with ``path = pixel * spp + sample``."""
+
+    def __init__(self, seed: int, spp: int):
+        self.seed, self.spp = int(seed), int(spp)
+
+    def uniforms(self, path: np.ndarray, dim0: int, k: int) -> np.ndarray:
+        return uniforms(self.seed, path, dim0, k)
+
+
+class ZSobolStream:
+    """The Morton-ordered Owen-scrambled Sobol' stream (:func:`.sobol.zsobol`) of a
+    ``width x height`` image at ``spp``; same interface as :class:`IndependentStream`."""
+
+    def __init__(self, seed: int, width: int, height: int, spp: int):
+        layout(width, height, spp)                        # refuse a resolution it cannot index
+        self.seed, self.width, self.height, self.spp = int(seed), int(width), int(height), int(spp)
+
+    def uniforms(self, path: np.ndarray, dim0: int, k: int) -> np.ndarray:
+        path = np.asarray(path, dtype=np.uint64)
+        spp = np.uint64(self.spp)
+        return zsobol(self.seed, (path // spp).astype(np.int64), (path % spp).astype(np.int64),
+                      self.width, self.height, self.spp, dim0, k)
+
+
+def stream(sampler: str, seed: int, width: int, height: int, spp: int):
+    """The sample stream named ``sampler`` (one of :data:`SAMPLERS`) for a render."""
+    if sampler == "zsobol":
+        return ZSobolStream(seed, width, height, spp)
+    if sampler == "independent":
+        return IndependentStream(seed, spp)
+    raise ValueError(f"unknown sampler {sampler!r}: expected one of {', '.join(SAMPLERS)}")

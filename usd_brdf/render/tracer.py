@@ -47,6 +47,7 @@ class RenderSettings:
     max_depth: int = 8              # scattering events per path (Mitsuba's max_depth is this + 1)
     threads: int = 2
     batch_paths: int = 32768        # paths traced together (numpy overhead against cache size)
+    sampler: str = "zsobol"         # the sample stream (rng.SAMPLERS): "zsobol" or "independent"
 
 
 class Tracer:
@@ -108,9 +109,10 @@ class Tracer:
         """Radiance ``(N, 3)`` of the paths (pixel index, sample index) of one batch."""
         w, h = settings.width, settings.height
         path_id = pixels.astype(np.uint64) * np.uint64(settings.spp) + samples.astype(np.uint64)
-        seed = settings.seed
-        px = (pixels % w) + rng.uniform(seed, path_id, 0)
-        py = (pixels // w) + rng.uniform(seed, path_id, 1)
+        stream = rng.stream(settings.sampler, settings.seed, w, h, settings.spp)
+        jitter = stream.uniforms(path_id, 0, rng.CAMERA_DIMS)
+        px = (pixels % w) + jitter[:, 0]
+        py = (pixels // w) + jitter[:, 1]
         o, d, t_max = self.scene.camera.rays(px, py, w, h)
         n = len(pixels)
         self._count("paths", n)
@@ -138,12 +140,13 @@ class Tracer:
                 break
             T_a, pid = T[alive], path_id[alive]
             p, frame, ng, wo, mats, uv = self._shading(prim, bu, bv, d)
-            contrib, new_d, new_pdf, throughput, ok = self._scatter(p, frame, ng, wo, mats, uv, pid, depth, seed)
+            u = stream.uniforms(pid, rng.bounce_dim(depth, 0), rng.DIMS_PER_BOUNCE)
+            contrib, new_d, new_pdf, throughput, ok = self._scatter(p, frame, ng, wo, mats, uv, u)
             L[alive] += T_a * contrib
             T_a = T_a * throughput
             if depth + 1 >= RR_DEPTH:
                 q = np.clip(T_a.max(axis=1), 0.0, 0.95)
-                survive = rng.uniform(seed, pid, rng.bounce_dim(depth, 6)) < q     # dimension 6: roulette
+                survive = u[:, rng.ROULETTE] < q
                 ok &= survive
                 T_a = T_a / np.maximum(q, 1e-12)[:, None]
             ok &= np.all(np.isfinite(T_a), axis=1) & (T_a.max(axis=1) > 0.0)
@@ -190,17 +193,17 @@ class Tracer:
                    np.ascontiguousarray(d), p, frame, ng, wo, mats, uv)
         return p, frame, ng, wo, mats, uv
 
-    def _scatter(self, p, frame, ng, wo, mats, uv, pid, depth, seed):
+    def _scatter(self, p, frame, ng, wo, mats, uv, u):
         """NEE contribution ``(N, 3)`` (without the path throughput), and the continuation:
-        new world direction, its BSDF density, the throughput factor and validity."""
+        new world direction, its BSDF density, the throughput factor and validity. ``u``:
+        the bounce's ``(N, rng.DIMS_PER_BOUNCE)`` sample values."""
         n = len(p)
         contrib = np.zeros((n, 3))
         new_d = np.zeros((n, 3))
         new_pdf = np.zeros(n)
         factor = np.zeros((n, 3))
         ok = np.zeros(n, bool)
-        u = rng.uniforms(seed, pid, rng.bounce_dim(depth, 0), 6)
-        light_ix = np.minimum((u[:, 0] * len(self.lights)).astype(np.int64), len(self.lights) - 1) \
+        light_ix = np.minimum((u[:, rng.LIGHT_CHOICE] * len(self.lights)).astype(np.int64), len(self.lights) - 1) \
             if self.lights else None
         groups = np.unique(mats)
         for m in groups:
@@ -208,9 +211,10 @@ class Tracer:
             bsdf = self.scene.materials[m].bsdf_at(uv[sel])
             if self.lights:
                 contrib[sel] = self._nee(p[sel], frame[sel], ng[sel], wo[sel], bsdf, light_ix[sel],
-                                         u[sel, 1], u[sel, 2])
+                                         u[sel, rng.LIGHT_SAMPLE], u[sel, rng.LIGHT_SAMPLE + 1])
             wo_m, frame_m = wo[sel], frame[sel]
-            wi, pdf, valid = bsdf.sample(wo_m, u[sel, 3], u[sel, 4], u[sel, 5])
+            wi, pdf, valid = bsdf.sample(wo_m, u[sel, rng.LOBE_CHOICE], u[sel, rng.BSDF_SAMPLE],
+                                         u[sel, rng.BSDF_SAMPLE + 1])
             wi_w = np.einsum("nji,nj->ni", frame_m, wi)
             valid &= np.einsum("ij,ij->i", wi_w, ng[sel]) > 0.0     # no leaks through the geometric surface
             f = bsdf.eval(wi, wo_m)

@@ -1,0 +1,177 @@
+"""Benchmark: per-sample variance of the path tracer's samplers, against Mitsuba 3.
+
+Variance, not time: ``N`` renders with independent seeds at a low spp give every pixel's
+variance of the pixel estimate; times spp it is the per-sample variance (for a
+low-discrepancy sampler, the variance per sample *at that spp*: it falls faster than
+1/spp). Figures are means over pixels of the RGB mean, on the pixels that see geometry
+(the sky seen directly only varies with the pixel jitter).
+
+* the bench scene (:mod:`usd_brdf.render.crossval`, as ``bench_render.py``): ours with
+  each sampler and Mitsuba 3 (``independent`` sampler) at the same spp and depth;
+  ratios ours / Mitsuba, and the relative difference of the means (bias check);
+* ``--demo DIR`` (a demo output folder: ``shot/``, ``set/``, ``renders/``): the silk
+  shot; per-sample variance inside the cloth mask for each sampler, and FLIP between
+  two independent-seed renders at ``--demo-spp`` (the noise part of the demo's FLIP)
+  and against the demo's plate (the demo's measured FLIP), through the demo's compare.
+
+One JSON line. Run: ``python benchmarks/bench_variance.py [--res 64] [--spp 16] [--seeds 8]
+[--demo /path/to/demo --demo-spp 512]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from usd_brdf.render import crossval
+from usd_brdf.render.render import render_scene
+from usd_brdf.render.rng import SAMPLERS
+from usd_brdf.render.scene import load_scene
+from usd_brdf.render.tracer import RenderSettings, Tracer
+
+REPO = Path(__file__).resolve().parents[1]
+PROBE = REPO / "tests" / "data" / "hdri" / "city.exr"     # CC0, tests/data/README.md
+DEPTH = 6
+WORKING = "Linear Rec.709 (sRGB)"
+
+
+def ours(tracer: Tracer, res: int, spp: int, seeds, sampler: str, depth: int = DEPTH) -> np.ndarray:
+    """``(N, H, W, 3)`` float64 renders, one per seed."""
+    threads = os.cpu_count() or 1
+    return np.stack([render_scene(tracer, RenderSettings(res, res, spp, int(s), depth, threads, sampler=sampler))
+                     for s in seeds]).astype(np.float64)
+
+
+def mitsuba(probe: Path, res: int, spp: int, seeds, depth: int = DEPTH, variant: str = "scalar_rgb"):
+    """``(N, H, W, 3)`` Mitsuba 3 renders of the same scene (None without mitsuba)."""
+    try:
+        import mitsuba as mi
+    except ImportError:
+        return None
+    mi.set_variant(variant)
+    scene = crossval.mitsuba_scene(probe, res, res, spp, depth)
+    return np.stack([np.array(mi.render(scene, spp=spp, seed=int(s)), dtype=np.float64)[..., :3] for s in seeds])
+
+
+def per_sample_variance(stack: np.ndarray, spp: int) -> np.ndarray:
+    """``(H, W)``: the variance over the seeds of each pixel (RGB mean), times spp."""
+    return stack.var(axis=0, ddof=1).mean(axis=-1) * spp
+
+
+def geometry_mask(tracer: Tracer, res: int) -> np.ndarray:
+    """``(H, W)`` True where the ray through the pixel centre hits geometry."""
+    pix = np.arange(res * res)
+    o, d, _ = tracer.scene.camera.rays(pix % res + 0.5, pix // res + 0.5, res, res)
+    _, prim, _, _ = tracer._intersect(o, d)
+    return (prim >= 0).reshape(res, res)
+
+
+def _summary(var: np.ndarray, mask: np.ndarray) -> dict:
+    return {"mean": float(var[mask].mean()), "median": float(np.median(var[mask]))}
+
+
+def bench_scene(res: int, spp: int, n_seeds: int, variant: str) -> dict:
+    seeds = range(1, n_seeds + 1)
+    with tempfile.TemporaryDirectory() as tmp:
+        plain = crossval.plain_probe(PROBE, Path(tmp) / "city.exr")
+        tracer = Tracer(load_scene(crossval.write_usd(Path(tmp) / "xval.usda", plain), overrides=crossval.models(),
+                                   working_space=WORKING))
+        mask = geometry_mask(tracer, res)
+        stacks = {s: ours(tracer, res, spp, seeds, s) for s in SAMPLERS}
+        theirs = mitsuba(plain, res, spp, seeds, variant=variant)
+    out: dict = {"scene": "bench (crossval)", "res": res, "spp": spp, "seeds": n_seeds, "max_depth": DEPTH,
+                 "geometry_pixels": int(mask.sum())}
+    var = {s: per_sample_variance(v, spp) for s, v in stacks.items()}
+    if theirs is not None:
+        var[f"mitsuba_{variant}"] = per_sample_variance(theirs, spp)
+    ref = next(reversed(var))
+    for name, v in var.items():
+        out[f"{name}_per_sample_variance"] = _summary(v, mask)
+        out[f"{name}_variance_ratio_to_{ref}"] = round(float(v[mask].mean() / var[ref][mask].mean()), 3)
+    if theirs is not None:
+        m_theirs = theirs.mean(axis=0)
+        for s, stack in stacks.items():
+            out[f"{s}_mean_rel_diff_to_mitsuba"] = round(float(abs(stack.mean() - m_theirs.mean()) / m_theirs.mean()), 4)
+    out["zsobol_over_independent_per_pixel_ratio_median"] = round(float(
+        np.median(var["zsobol"][mask] / np.maximum(var["independent"][mask], 1e-30))), 3)
+    return out
+
+
+def _write_exr(path: Path, image: np.ndarray) -> Path:
+    import OpenImageIO as oiio
+
+    from usd_brdf.imageio import write_image
+
+    write_image(path, np.ascontiguousarray(image, np.float32), oiio.FLOAT)
+    return path
+
+
+def demo_shot(demo: Path, res: int, spp: int, n_seeds: int, flip_spp: int) -> dict:
+    """The silk shot of a demo folder: variance in the cloth mask, noise FLIP and measured FLIP."""
+    from usd_brdf.compare.compare import compare
+    from usd_brdf.demo.photography import PLATE_COLORSPACE
+    from usd_brdf.imageio import read_rgb
+
+    scene = demo / "shot" / "shot_silk_set_probe.usda"
+    plate, mask_png = demo / "renders" / "plate.png", demo / "renders" / "cloth_mask.png"
+    loaded = load_scene(scene)
+    tracer = Tracer(loaded)
+    mask_img, _ = read_rgb(mask_png, "mask", ValueError)
+    full = mask_img[..., 0] > 0.5
+    frame = full.shape[0]
+    threads = os.cpu_count() or 1
+    out: dict = {"scene": str(scene), "working_space": loaded.working_space, "variance_res": res, "variance_spp": spp,
+                 "seeds": n_seeds, "flip_res": frame, "flip_spp": flip_spp}
+    small = full[::frame // res, ::frame // res] if frame % res == 0 and frame >= res else np.ones((res, res), bool)
+    var = {}
+    for s in SAMPLERS:
+        stack = ours(tracer, res, spp, range(1, n_seeds + 1), s, depth=8)
+        var[s] = per_sample_variance(stack, spp)
+        out[f"{s}_cloth_per_sample_variance"] = _summary(var[s], small)
+        out[f"{s}_cloth_relative_sd"] = round(float(np.sqrt(var[s][small] / np.maximum(
+            stack.mean(axis=0).mean(axis=-1)[small] ** 2, 1e-30)).mean()), 3)
+    out["cloth_variance_ratio_zsobol_to_independent"] = round(
+        float(var["zsobol"][small].mean() / var["independent"][small].mean()), 3)
+    if flip_spp:
+        with tempfile.TemporaryDirectory() as tmp:
+            for s in SAMPLERS:
+                exrs = []
+                for seed in (1, 101):
+                    image = render_scene(tracer, RenderSettings(frame, frame, flip_spp, seed, 8, threads, sampler=s))
+                    exrs.append(_write_exr(Path(tmp) / f"{s}_{seed}.exr", image))
+                noise = compare(exrs[0], exrs[1], Path(tmp) / f"noise_{s}", cg_colorspace=loaded.working_space,
+                                photo_colorspace=loaded.working_space, mask=str(mask_png), exposure_match="frame")
+                measured = compare(exrs[0], plate, Path(tmp) / f"measured_{s}", cg_colorspace=loaded.working_space,
+                                   photo_colorspace=PLATE_COLORSPACE, mask=str(mask_png), exposure_match="frame")
+                out[f"{s}_noise_flip_mean"] = round(noise.frame.metrics.flip_mean, 4)
+                out[f"{s}_measured_flip_mean"] = round(measured.frame.metrics.flip_mean, 4)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--res", type=int, default=64)
+    parser.add_argument("--spp", type=int, default=16)
+    parser.add_argument("--seeds", type=int, default=8, help="independent renders per sampler (>= 2)")
+    parser.add_argument("--variant", default="scalar_rgb", help="Mitsuba 3 variant (its sampler is independent)")
+    parser.add_argument("--demo", type=Path, help="a demo output folder: measure its silk shot instead")
+    parser.add_argument("--demo-spp", type=int, default=0, help="spp of the two FLIP renders (0: skip FLIP)")
+    args = parser.parse_args(argv)
+    if args.seeds < 2:
+        parser.error("--seeds: at least 2")
+    if args.demo:
+        result = demo_shot(args.demo, args.res, args.spp, args.seeds, args.demo_spp)
+    else:
+        result = bench_scene(args.res, args.spp, args.seeds, args.variant)
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
