@@ -15,11 +15,18 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_path
-from .readers import open_regular
+from .readers import check_inflation, open_regular
 
 #: The most pixels an image read may declare (2^25, 33.5 M: 8K UHD, a 30 MP camera), checked
 #: from the header before decoding; decoding takes 12 bytes a pixel. ``max_pixels`` raises it.
 MAX_PIXELS = 1 << 25
+#: Decoded pixels are float32 RGB.
+DECODED_BYTES_PER_PIXEL = 12
+#: Images decoding to at most 128 MiB (11 M pixels: a 4K plate or matte) are read whatever their
+#: compression; larger ones may decode to at most MAX_IMAGE_INFLATION times their size on disk. Photographs
+#: compress 5-60:1 against float RGB; a flat matte of 6K or more, or a bomb, beyond (raise ``max_pixels``).
+FREE_DECODED_IMAGE_BYTES = 1 << 27
+MAX_IMAGE_INFLATION = 256
 #: How far from the end of a PNG or JPEG its end marker (IEND chunk, EOI) is looked for.
 END_MARKER_WINDOW = 1 << 16
 _END_MARKERS = {"png": b"IEND\xaeB`\x82", "jpeg": b"\xff\xd9"}
@@ -71,6 +78,10 @@ def read_rgb(path: str | os.PathLike, what: str, error: type[Exception],
         if spec.width * spec.height > max_pixels or spec.width < 1 or spec.height < 1:
             raise error(f"{path}: {what} is {spec.width}x{spec.height}; expected 1..{max_pixels} pixels "
                         f"(raise the limit with max_pixels)")
+        if max_pixels <= MAX_PIXELS:
+            check_inflation(path, what, error, DECODED_BYTES_PER_PIXEL * spec.width * spec.height,
+                            MAX_IMAGE_INFLATION, f"raise the limit above {MAX_PIXELS} pixels (--max-pixels, max_pixels)",
+                            FREE_DECODED_IMAGE_BYTES)
         check_end_marker(path, inp.format_name(), what, error)
         pixels = inp.read_image(0, 0, 0, min(spec.nchannels, 3), oiio.FLOAT)
         if pixels is None or inp.has_error:

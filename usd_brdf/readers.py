@@ -89,6 +89,24 @@ def read_regular_text(path: str | os.PathLike, what: str, error: type[Exception]
             from None
 
 
+# --- decompression bombs -----------------------------------------------------------
+
+#: Decoded sizes up to this many bytes are read whatever the compression (64 MiB).
+FREE_DECODED_BYTES = 1 << 26
+
+
+def check_inflation(path: str | os.PathLike, what: str, error: type[Exception], decoded_bytes: int,
+                    max_ratio: float, limit_hint: str, free_bytes: int = FREE_DECODED_BYTES) -> None:
+    """Refuse a compressed file whose header declares a decoded size over ``free_bytes`` and over
+    ``max_ratio`` times its size on disk: a small file that would decode to hundreds of MB (a
+    decompression bomb). Measured data never compresses that far; a legitimately uniform image or
+    table is read once the caller raises its size limit (``limit_hint`` says how)."""
+    size = os.stat(path).st_size
+    if decoded_bytes > free_bytes and decoded_bytes > max_ratio * max(size, 1):
+        raise error(f"{path}: {what} is {size} bytes on disk but declares {decoded_bytes / 2**20:.0f} MiB decoded "
+                    f"(over {max_ratio:g}:1, a decompression bomb?); to read it anyway, {limit_hint}")
+
+
 # --- JSON --------------------------------------------------------------------------
 
 _STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.S)

@@ -107,3 +107,34 @@ def test_cli_compare_refuses_hostile_images(images, tmp_path):
     check_refused(tmp_path, ["compare", "--cg", images / "small.exr", "--photo", images / "small.exr",
                              "--thresholds", bad, "--out", out], "t.toml", "flip_mean")
     assert not out.exists()
+
+
+def test_a_small_png_within_the_pixel_limit_that_decodes_to_400_mib_is_refused(tmp_path, images):
+    """5792 x 5792 is inside MAX_PIXELS, but 45 KB of black decoding to 384 MiB of float RGB is a bomb:
+    refused from the header (before decoding, well under the memory budget), and readable once the
+    limit is raised."""
+    side = int(MAX_PIXELS ** 0.5)
+    big_png(tmp_path / "bomb.png", side, side)
+    assert (tmp_path / "bomb.png").stat().st_size < 100_000
+    out = tmp_path / "report"
+    line = check_refused(tmp_path, ["compare", "--cg", images / "small.exr", "--photo", tmp_path / "bomb.png",
+                                    "--out", out], "bomb.png", "photograph", "decompression bomb")
+    assert "--max-pixels" in line and not out.exists()
+    small = tmp_path / "flat.png"       # a flat matte under the free size is read whatever its compression
+    big_png(small, 2048, 2048)
+    assert read_pixels(small, "mask")[0].shape == (2048, 2048, 3)
+
+
+def test_a_photograph_sized_image_that_compresses_like_a_photograph_is_read(tmp_path):
+    """12 M pixels (a 4K x 3K plate, 144 MiB decoded) of noise: not a bomb."""
+    rng = np.random.default_rng(5)
+    noise = rng.random((3000, 4000, 3), np.float32)
+    write_image(tmp_path / "plate.jpg", noise, oiio.UINT8)
+    assert read_pixels(tmp_path / "plate.jpg", "photograph")[0].shape == (3000, 4000, 3)
+
+
+def test_raising_the_pixel_limit_lifts_the_inflation_check(tmp_path):
+    big_png(tmp_path / "flat.png", 4096, 4096)          # 192 MiB decoded from a few KB
+    refuse(lambda: read_pixels(tmp_path / "flat.png", "mask"), "flat.png", "mask", "decompression bomb",
+           error=CompareError)
+    assert read_pixels(tmp_path / "flat.png", "mask", max_pixels=MAX_PIXELS + 1)[0].shape == (4096, 4096, 3)

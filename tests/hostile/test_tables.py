@@ -350,3 +350,26 @@ def test_a_small_file_of_2_24_values_reads_under_300_mb(tmp_path):
     assert out.returncode == 0, out.stderr
     shape_text, peak_kb = out.stdout.rsplit(" ", 1)
     assert shape_text == "(16, 64, 64, 64)" and int(peak_kb) / 1024 < MEMORY_MB
+
+
+def test_a_small_file_of_2_26_values_is_a_decompression_bomb_refused_under_300_mb(tmp_path):
+    """2^26 values is inside MAX_READ_VALUES, but ~280 KB of zeros decoding to 256 MiB is refused from the
+    header (it peaked near 500 MB before); raising --max-values reads it."""
+    from usd_brdf.table.brdf_table import regular_axes
+
+    shape = (16, 64, 64, 256)
+    table = BrdfTable("incidentOutgoing", regular_axes("incidentOutgoing", shape), np.zeros(shape + (3,), np.float32),
+                      confidence=np.zeros(shape, np.float32))
+    path = tmp_path / "zeros.exr"
+    write_table(table, path)
+    del table
+    assert path.stat().st_size < 1_000_000
+    line = check_refused(tmp_path, ["table", "info", path], "zeros.exr", "decompression bomb")
+    assert "--max-values" in line
+    small = (16, 64, 64, 128)       # 2^25 values, 128 MiB: read once the limit is raised
+    table = BrdfTable("incidentOutgoing", regular_axes("incidentOutgoing", small), np.zeros(small + (3,), np.float32),
+                      confidence=np.zeros(small, np.float32))
+    write_table(table, path)
+    del table
+    refuse(lambda: read_table(path), str(path), "decompression bomb", error=TableFormatError)
+    assert read_table(path, max_values=(1 << 26) + 1).shape == small

@@ -29,7 +29,7 @@ import OpenImageIO as oiio
 
 from ...errors import TableError, TableFormatError
 from ...imageio import write_image
-from ...readers import finite_number, loads_json, open_regular
+from ...readers import check_inflation, finite_number, loads_json, open_regular
 from ..brdf_table import MAX_VALUE, UNITS, Axis, BrdfTable, check_axis, wavelength_of
 from ..parameterization import PARAMETERIZATIONS
 
@@ -38,8 +38,13 @@ CONFIDENCE = "confidence"
 #: The largest table a reader accepts, in values (channels included): 2^26 (256 MiB of float32), which
 #: admits the documented 18 x 36 x 90 x 180 RGB + confidence grid. Checked from the header before anything
 #: else; pixels are read in blocks straight into the table (at the limit a read peaks near 500 MB,
-#: the interpreter and OpenImageIO included). ``max_values`` raises it.
+#: the interpreter and OpenImageIO included, so a small file must also pass MAX_TABLE_INFLATION).
+#: ``max_values`` raises it.
 MAX_READ_VALUES = 1 << 26
+#: Above 64 MiB decoded, a table file may decode to at most this many times its size on disk, so a
+#: 1 MB file decodes to at most 128 MiB. Measured values compress 1.4-4:1 with EXR's ZIP; a constant
+#: table on the standard grid 775:1, a bomb of zeros further. A raised ``max_values`` lifts it.
+MAX_TABLE_INFLATION = 128
 #: The most channels a table file may have.
 MAX_CHANNELS = 1024
 #: The longest usdBrdf:* string attribute, in characters (axes JSON of 4096-node axes is ~100 KB).
@@ -140,6 +145,9 @@ def _check_size(path: Path, spec, max_values: int) -> None:
     if spec.width < 1 or spec.height < 1 or values > max_values:
         raise TableFormatError(f"{path}: the header declares {spec.width}x{spec.height}x{spec.nchannels} values, "
                                f"expected 1..{max_values} (raise the limit with max_values)")
+    if max_values <= MAX_READ_VALUES:
+        check_inflation(path, "table file", TableFormatError, 4 * values, MAX_TABLE_INFLATION,
+                        f"raise the limit above {MAX_READ_VALUES} values (--max-values, max_values)")
 
 
 def _meta(path: Path, spec, key: str, kind: type) -> Any:
