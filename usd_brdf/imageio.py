@@ -56,8 +56,12 @@ def _oiio_error(source) -> str:
 
 
 def read_rgb(path: str | os.PathLike, what: str, error: type[Exception],
-             max_pixels: int = MAX_PIXELS) -> tuple[np.ndarray, object]:
+             max_pixels: int = MAX_PIXELS, bomb_check: bool = True) -> tuple[np.ndarray, object]:
     """RGB float32 pixels (H, W, 3) as stored (grey repeated, alpha dropped) and the OIIO spec.
+
+    ``bomb_check`` refuses a small file that decodes to far more than its size (see
+    :data:`MAX_IMAGE_INFLATION`; a raised ``max_pixels`` lifts it too). Render textures skip it:
+    a flat 4K texture is an ordinary asset, and the scene's own limits bound a render.
 
     Missing, unreadable, oversized (more than ``max_pixels``, from the header), corrupt or
     truncated files (a PNG or JPEG without its end marker too), files that are not regular
@@ -78,7 +82,7 @@ def read_rgb(path: str | os.PathLike, what: str, error: type[Exception],
         if spec.width * spec.height > max_pixels or spec.width < 1 or spec.height < 1:
             raise error(f"{path}: {what} is {spec.width}x{spec.height}; expected 1..{max_pixels} pixels "
                         f"(raise the limit with max_pixels)")
-        if max_pixels <= MAX_PIXELS:
+        if bomb_check and max_pixels <= MAX_PIXELS:
             check_inflation(path, what, error, DECODED_BYTES_PER_PIXEL * spec.width * spec.height,
                             MAX_IMAGE_INFLATION, f"raise the limit above {MAX_PIXELS} pixels (--max-pixels, max_pixels)",
                             FREE_DECODED_IMAGE_BYTES)

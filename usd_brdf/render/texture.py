@@ -72,6 +72,6 @@ def read_texture(path: str, source_color_space: str = "auto") -> np.ndarray:
 
     from ..imageio import read_rgb
 
-    pixels, spec = read_rgb(path, "texture", SceneError)
+    pixels, spec = read_rgb(path, "texture", SceneError, bomb_check=False)
     encoded = source_color_space == "sRGB" or (source_color_space == "auto" and spec.format == oiio.UINT8)
     return srgb_to_linear(pixels) if encoded else pixels
