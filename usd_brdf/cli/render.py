@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
+import sys
 
 from ..errors import UsdBrdfError
 from .codes import ExitCode
@@ -22,22 +24,36 @@ def _overrides(items: list[str] | None) -> dict:
     return overrides
 
 
-def _bar(total: int):
-    return progress_bar(total, "render", "path")
+def _bar(total: int, initial: int = 0):
+    return progress_bar(total, "render", "path", initial)
+
+
+def _resume_command() -> str:
+    """The command line that continues this render: the same arguments with ``--resume``."""
+    argv = [a for a in sys.argv[1:] if a != "--resume"]
+    return shlex.join(["usd-brdf", *argv, "--resume"])
 
 
 def cmd_render(args: argparse.Namespace) -> int:
     from ..render.files import render_to_file
+    from ..render.progressive import StopOnSignals
     from ..render.tracer import RenderSettings
 
     width, height = args.res
     settings = RenderSettings(width, height, args.spp, args.seed, args.max_depth, args.threads or os.cpu_count() or 1)
-    result = render_to_file(args.scene, args.out, settings, camera=args.camera, overrides=_overrides(args.model),
-                            aovs=[a for a in (args.aov or "").split(",") if a], ocio=args.ocio,
-                            render_context=args.render_context, display=args.display, display_name=args.display_name,
-                            view=args.view, progress_factory=_bar, scheduler=args.scheduler, workers=args.workers,
-                            confine=args.confine, max_triangles=args.max_triangles)
+    with StopOnSignals() as stop:
+        result = render_to_file(args.scene, args.out, settings, camera=args.camera, overrides=_overrides(args.model),
+                                aovs=[a for a in (args.aov or "").split(",") if a], ocio=args.ocio,
+                                render_context=args.render_context, display=args.display,
+                                display_name=args.display_name, view=args.view, progress_factory=_bar,
+                                scheduler=args.scheduler, workers=args.workers, confine=args.confine,
+                                max_triangles=args.max_triangles, working_space=args.working_space,
+                                resume=args.resume, stop=stop.event, worker_threads=args.worker_threads)
     print(result.summary())
+    if result.partial:
+        if result.spp_done:
+            print(f"usd-brdf: resume with: {_resume_command()}", file=sys.stderr)
+        return ExitCode.INTERRUPTED
     return ExitCode.OK
 
 
@@ -67,8 +83,16 @@ def add(sub) -> None:
                    help="usdBrdf: measured shaders first (default); universal: every Material by its "
                         "UsdPreviewSurface fallback, as a renderer without usd_brdf sees it")
     r.add_argument("--ocio", help="OCIO config URI or path (default: $OCIO, else the pinned built-in)")
+    r.add_argument("--working-space", metavar="NAME",
+                   help="the linear OCIO colour space to render in, e.g. 'Linear Rec.709 (sRGB)' (default: the "
+                        "config's scene_linear role; ACEScg in the built-in config)")
+    r.add_argument("--resume", action="store_true",
+                   help="continue the partial render at --out (left by Ctrl-C or SIGTERM) to --spp; the result is "
+                        "bit-identical to an uninterrupted render; refused unless scene and settings match")
     r.add_argument("--threads", type=at_least(1), help="threads on this machine (default: all cores)")
     where = r.add_mutually_exclusive_group()
     where.add_argument("--workers", type=at_least(1), help="render on a local Dask cluster of N worker processes")
     where.add_argument("--scheduler", help="render on an existing Dask scheduler (tcp://host:port)")
+    r.add_argument("--worker-threads", type=at_least(1), default=1,
+                   help="threads per Dask worker task (numba, BLAS, batches; default 1: scale out by workers)")
     r.set_defaults(func=cmd_render)

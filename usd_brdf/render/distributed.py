@@ -1,26 +1,35 @@
 """Rendering on Dask distributed: one task per sample chunk, merged in chunk order.
 
-Each task loads the scene on its worker (once per worker process: a small cache keyed
-by the scene path and its settings), renders its chunk's per-pixel sums and returns
-them. The client adds the chunks in chunk order (:func:`.chunks.merge`), so the
-image for a seed is identical with one worker or many. :func:`dask_client` is the one
-way the project gets a Dask client: to a running ``scheduler``, or on a LocalCluster
-it starts and closes.
+Each task renders its chunk's per-pixel sums on a worker and returns them; the client
+adds them in chunk order (:class:`.progressive.Accumulation`), so the image for a seed
+is identical with one worker or many, and with threads. :func:`dask_client` is the one
+way the project gets a Dask client: to a running ``scheduler``, or on a LocalCluster it
+starts and closes.
+
+A worker runs one thread of everything unless told otherwise (``worker_threads``):
+the LocalCluster's worker processes start with ``NUMBA_NUM_THREADS``,
+``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` and ``MKL_NUM_THREADS`` at 1
+(:data:`WORKER_ENV`), and every task sets numba's thread count again, for workers
+started by hand (``dask worker``, whose nanny already sets the BLAS variables to 1).
+Embree traces each batch on the calling thread. A worker loads the scene and builds
+its BVH once (:mod:`.tracers`, keyed by the scene digest and the load settings,
+``max_triangles`` included) and reuses it for every chunk and every ``approve`` entry
+of that scene.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
+import time
 from contextlib import contextmanager
-from functools import lru_cache
 from typing import Iterator
 
-import numpy as np
+from .progressive import Accumulation
+from .tracer import RenderSettings
 
-from .chunks import chunks, merge
-from .scene import load_scene
-from .tracer import RenderSettings, Tracer
+#: The environment of LocalCluster worker processes: one thread of numba and BLAS each.
+WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def default_workers() -> int:
@@ -28,13 +37,20 @@ def default_workers() -> int:
     return os.cpu_count() or 1
 
 
+def worker_env(threads: int = 1) -> dict:
+    """:data:`WORKER_ENV` for workers of ``threads`` threads each."""
+    return {k: str(threads) for k in WORKER_ENV}
+
+
 @contextmanager
-def dask_client(scheduler: str | None = None, workers: int | None = None, tasks: int | None = None) -> Iterator:
+def dask_client(scheduler: str | None = None, workers: int | None = None, tasks: int | None = None,
+                worker_threads: int = 1) -> Iterator:
     """A ``dask.distributed.Client``, closed on exit.
 
     With ``scheduler`` (an address) it connects there. Otherwise it starts a LocalCluster
-    of ``workers`` single-threaded worker processes (default :func:`default_workers`;
-    at most ``tasks`` when given, at least 1, no dashboard) and closes it on exit.
+    of ``workers`` worker processes of one task slot each (default :func:`default_workers`;
+    at most ``tasks`` when given, at least 1, no dashboard), their numba and BLAS limited
+    to ``worker_threads`` threads (:func:`worker_env`), and closes it on exit.
     """
     from dask.distributed import Client, LocalCluster
 
@@ -48,7 +64,8 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, tasks:
     n = workers or default_workers()
     if tasks is not None:
         n = min(n, tasks)
-    with LocalCluster(n_workers=max(1, n), threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=max(1, n), threads_per_worker=1, processes=True, dashboard_address=None,
+                      env=worker_env(worker_threads)) as cluster:
         client = Client(cluster)
         try:
             yield client
@@ -56,41 +73,79 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, tasks:
             client.close()
 
 
-@lru_cache(maxsize=2)
-def _worker_tracer(scene_path: str, camera, overrides_key, ocio, working_space, render_context):
-    overrides = dict(overrides_key) if overrides_key else None
-    return Tracer(load_scene(scene_path, camera=camera, overrides=overrides, ocio=ocio, working_space=working_space,
-                             render_context=render_context))
+def limit_threads(threads: int) -> None:
+    """numba's parallel kernels on this thread use at most ``threads`` threads."""
+    import numba
+
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
 
 
-def _render_chunk(scene_path: str, camera, overrides_key, ocio, working_space, render_context,
-                  settings: RenderSettings, lo: int, hi: int):
-    tracer = _worker_tracer(scene_path, camera, overrides_key, ocio, working_space, render_context)
-    return tracer.render_samples(settings, lo, hi)
+def _render_chunk(scene_path: str, digest: str, camera, overrides, ocio, working_space, render_context,
+                  max_triangles, settings: RenderSettings, lo: int, hi: int, threads: int):
+    from .tracers import tracer_for
+
+    limit_threads(threads)
+    tracer = tracer_for(scene_path, digest, camera, overrides, ocio, working_space, render_context, max_triangles)
+    return tracer.render_samples(dataclasses.replace(settings, threads=threads), lo, hi)
+
+
+def worker_stats() -> dict:
+    """This process's scene loads (:data:`.tracers.stats`) and pid: run on every worker with ``client.run``."""
+    from .tracers import stats
+
+    return {**stats, "pid": os.getpid()}
 
 
 def render_distributed(scene_path, settings: RenderSettings, camera=None, overrides=None, ocio=None,
-                       scheduler: str | None = None, workers: int | None = None, progress_factory=None,
-                       working_space: str | None = None, render_context: str = "usdBrdf") -> np.ndarray:
+                       scheduler: str | None = None, workers: int | None = None, progress=None,
+                       working_space: str | None = None, render_context: str = "usdBrdf",
+                       accumulation: Accumulation | None = None, stop=None, digest: str | None = None,
+                       max_triangles: int | None = None, worker_threads: int = 1, client=None):
     """The image (H, W, 3) float32 radiance in the working space, its chunks rendered as Dask
-    tasks (on ``scheduler``, else a LocalCluster of ``workers``: see :func:`dask_client`)."""
+    tasks (on ``client``, else on ``scheduler``, else a LocalCluster of ``workers``: see
+    :func:`dask_client`). ``accumulation`` continues a partial render and receives every
+    chunk; once ``stop`` is set, chunks not finished are cancelled and the image holds
+    the samples done. ``progress(paths)`` is called as chunks arrive."""
+    from .render import scene_digest
+    from .scene_meshes import TRIANGLE_LIMIT
+
+    acc = accumulation if accumulation is not None else Accumulation(settings.spp)
+    digest = digest or scene_digest(scene_path)
+    limit = TRIANGLE_LIMIT.get() if max_triangles is None else max_triangles
+    if client is not None:
+        _run_chunks(client, acc, str(scene_path), digest, camera, overrides, ocio, working_space, render_context,
+                    limit, settings, worker_threads, progress, stop)
+    else:
+        with dask_client(scheduler, workers, worker_threads=worker_threads) as c:
+            _run_chunks(c, acc, str(scene_path), digest, camera, overrides, ocio, working_space, render_context,
+                        limit, settings, worker_threads, progress, stop)
+    return acc.image()
+
+
+def _run_chunks(client, acc: Accumulation, scene_path, digest, camera, overrides, ocio, working_space,
+                render_context, limit, settings, threads, progress, stop) -> None:
     from dask.distributed import as_completed
 
-    overrides_key = tuple(sorted((str(k), v) for k, v in overrides.items())) if overrides else None
-    task_settings = dataclasses.replace(settings, threads=1)
-    with dask_client(scheduler, workers) as client:
-        ranges = chunks(settings.spp)
-        futures = [client.submit(_render_chunk, str(scene_path), camera, overrides_key, ocio, working_space,
-                                 render_context, task_settings, lo, hi, pure=False) for lo, hi in ranges]
-        bar = progress_factory(settings.width * settings.height * settings.spp) if progress_factory else None
-        index = {f.key: k for k, f in enumerate(futures)}
-        parts: list = [None] * len(futures)
-        for future in as_completed(futures):
-            k = index[future.key]
-            parts[k] = future.result()
-            if bar:
-                lo, hi = ranges[k]
-                bar.update(settings.width * settings.height * (hi - lo))
-        if bar:
-            bar.close()
-        return merge(parts, settings.spp)
+    ranges = acc.ranges
+    todo = acc.missing()
+    futures = [client.submit(_render_chunk, scene_path, digest, camera, overrides, ocio, working_space,
+                             render_context, limit, settings, ranges[k][0], ranges[k][1], threads, pure=False)
+               for k in todo]
+    index = {f.key: k for k, f in zip(todo, futures)}
+    n_pix = settings.width * settings.height
+    done = as_completed(futures)
+    try:
+        while not done.is_empty():
+            if stop is not None and stop.is_set():
+                return
+            batch = done.next_batch(block=False)
+            if not batch:
+                time.sleep(0.05)
+                continue
+            for future in batch:
+                k = index[future.key]
+                acc.add(k, future.result())
+                if progress:
+                    progress(n_pix * (ranges[k][1] - ranges[k][0]))
+    finally:
+        client.cancel([f for f in futures if not f.done()])

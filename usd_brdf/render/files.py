@@ -17,7 +17,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..color.ocio import check_display_view
+from ..color.ocio import check_display_view, config_uri
+from ..color.ocio import working_space as default_space
 from ..errors import UsdBrdfError
 from .film import write_display_png, write_exr
 from .render import metadata, render_file
@@ -39,9 +40,17 @@ class Rendered:
     seconds: float
     paths: int
     display: tuple[Path, str, str] | None = None     # the PNG, its OCIO display and view
+    partial: bool = False                            # stopped early: ``out`` is a partial render
+    spp_done: int = 0
+    state: Path | None = None                        # the resume state beside a partial ``out``
 
     def summary(self) -> str:
         s = self.settings
+        if self.partial:
+            if not self.spp_done:
+                return "interrupted before the first chunk of samples finished: nothing written"
+            return (f"interrupted: wrote the partial render {self.out} ({self.spp_done} of {s.spp} spp) "
+                    f"and its resume state {self.state}")
         shown = f", {self.display[0]} ({self.display[1]} / {self.display[2]})" if self.display else ""
         rate = self.paths / max(self.seconds, 1e-9)
         return (f"wrote {self.out}{shown}: {s.width}x{s.height}, {s.spp} spp, seed {s.seed}, {self.working_space}; "
@@ -63,15 +72,48 @@ def check_settings(settings: RenderSettings, aovs: list[str]) -> None:
         raise UsdBrdfError(f"--aov: unknown {', '.join(unknown)}; known: {', '.join(AOVS)}")
 
 
+def check_working_space(name: str | None, ocio: str | None = None) -> str | None:
+    """The config's name of colour space ``name`` (aliases and roles accepted), checked to be
+    a linear space the renderer can work in (a matrix away from ``scene_linear``); None stays None."""
+    from ..color.ocio import get_config, matrix, working_space
+
+    if name is None:
+        return None
+    config = get_config(ocio)
+    space = config.getColorSpace(name)
+    if space is None:
+        linear = [n for n in config.getColorSpaceNames() if "linear" in n.lower() or n.lower().startswith("lin_")]
+        raise UsdBrdfError(f"--working-space: {config_uri(ocio)} has no colour space {name!r} "
+                           f"(linear ones: {', '.join(linear[:8])})")
+    canonical = space.getName()
+    try:
+        matrix(working_space(ocio), canonical, ocio)
+    except UsdBrdfError:
+        raise UsdBrdfError(f"--working-space: {canonical!r} is not a linear (scene-referred) space of "
+                           f"{config_uri(ocio)}; render in a linear space and view through --display") from None
+    return canonical
+
+
 def render_to_file(scene: str | os.PathLike, out: str | os.PathLike, settings: RenderSettings,
                    camera: str | None = None, overrides: dict | None = None, aovs: list[str] | None = None,
                    ocio: str | None = None, render_context: str = "usdBrdf", display: str | os.PathLike | None = None,
                    display_name: str | None = None, view: str | None = None, progress_factory=None,
                    scheduler: str | None = None, workers: int | None = None, confine=None,
-                   max_triangles: int = MAX_TRIANGLES) -> Rendered:
+                   max_triangles: int = MAX_TRIANGLES, working_space: str | None = None, resume: bool = False,
+                   stop=None, worker_threads: int = 1) -> Rendered:
     """Render ``scene`` into the EXR ``out`` (see the module docstring); ``overrides`` maps
     Material paths to analytic models, ``render_context`` is ``usdBrdf`` or ``universal``;
-    ``confine`` lists the folders every file read must lie under (None: anywhere)."""
+    ``confine`` lists the folders every file read must lie under (None: anywhere);
+    ``working_space`` is an OCIO colour space (default: the config's ``scene_linear``).
+
+    Once ``stop`` (a ``threading.Event``) is set the render ends at its next batch and
+    writes a partial EXR and its resume state (:func:`.progressive.save_partial`);
+    ``resume`` continues the partial render at ``out`` to the full ``spp``, refusing one
+    of another scene or other settings. The result's ``partial`` says which happened.
+    """
+    from .progressive import Accumulation, identity, load_partial, remove_state, save_partial
+    from .render import scene_digest
+
     aovs = list(aovs or [])
     check_settings(settings, aovs)
     if workers is not None and workers < 1:
@@ -79,18 +121,35 @@ def render_to_file(scene: str | os.PathLike, out: str | os.PathLike, settings: R
     if max_triangles < 1:
         raise UsdBrdfError(f"--max-triangles: expected >= 1, found {max_triangles}")
     check_scene_files(scene, confine, max_triangles)
+    if (display_name or view) and not display:
+        raise UsdBrdfError("--display-name/--view: they choose the --display PNG's transform; give --display PATH")
     if display:
         check_display_view(display_name, view, ocio)       # a typo is an error now, not after the render
+    working = check_working_space(working_space, ocio)
+    digest = scene_digest(scene)
+    ident = identity(digest, settings, camera, overrides, render_context, working or default_space(ocio),
+                     config_uri(ocio))
+    acc = load_partial(out, ident) if resume else Accumulation(settings.spp)
     token = TRIANGLE_LIMIT.set(max_triangles)
     try:
         result = render_file(scene, settings, camera=camera, overrides=overrides, aovs=aovs, ocio=ocio,
                              progress_factory=progress_factory, scheduler=scheduler, workers=workers,
-                             render_context=render_context)
+                             working_space=working, render_context=render_context, accumulation=acc, stop=stop,
+                             digest=digest, max_triangles=max_triangles, worker_threads=worker_threads)
     finally:
         TRIANGLE_LIMIT.reset(token)
+    if not result.complete:
+        if acc.spp_done == 0:
+            return Rendered(Path(out), settings, result.working_space, result.seconds, result.paths, partial=True,
+                            spp_done=0)
+        state = save_partial(out, acc, ident, metadata(result, scene, ocio))
+        return Rendered(Path(out), settings, result.working_space, result.seconds, result.paths, partial=True,
+                        spp_done=acc.spp_done, state=state)
     write_exr(out, result.image, metadata(result, scene, ocio), result.aovs)
+    remove_state(out)
     shown = None
     if display:
         d, v = write_display_png(display, result.image, result.working_space, display_name, view, ocio)
         shown = (Path(display), d, v)
-    return Rendered(Path(out), settings, result.working_space, result.seconds, result.paths, shown)
+    return Rendered(Path(out), settings, result.working_space, result.seconds, result.paths, shown,
+                    spp_done=settings.spp)

@@ -19,10 +19,10 @@ import numpy as np
 from ..errors import SceneError
 from ..usd import register
 from . import rng
-from .chunks import chunks, merge
 from .distributed import render_distributed
-from .scene import load_scene
+from .progressive import Accumulation
 from .tracer import RenderSettings, Tracer
+from .tracers import tracer_for
 
 
 @dataclass
@@ -33,8 +33,13 @@ class RenderResult:
     working_space: str
     scene_digest: str
     aovs: dict = field(default_factory=dict)
-    paths: int = 0
+    paths: int = 0                       # paths traced by this call (a resumed render: the rest only)
     render_context: str = "usdBrdf"
+    accumulation: Accumulation | None = None
+
+    @property
+    def complete(self) -> bool:
+        return self.accumulation is None or self.accumulation.complete
 
 
 def scene_digest(path: str | os.PathLike) -> str:
@@ -53,8 +58,9 @@ def scene_digest(path: str | os.PathLike) -> str:
 
 def render_scene(tracer: Tracer, settings: RenderSettings, progress=None) -> np.ndarray:
     """All chunks on this machine's threads, merged in order."""
-    parts = [tracer.render_samples(settings, lo, hi, progress) for lo, hi in chunks(settings.spp)]
-    return merge(parts, settings.spp)
+    acc = Accumulation(settings.spp)
+    render_chunks(tracer, settings, acc, progress)
+    return acc.image()
 
 
 def _primary_rays(tracer: Tracer, settings: RenderSettings, samples: int, stream: int):
@@ -116,34 +122,62 @@ def coverage(tracer: Tracer, settings: RenderSettings, materials: list[str], sam
     return inside.reshape(settings.height, settings.width, samples).mean(axis=2)
 
 
+def render_chunks(tracer: Tracer, settings: RenderSettings, acc: Accumulation, progress=None, stop=None) -> None:
+    """Render ``acc``'s missing chunks in order on this machine's threads, adding each to
+    ``acc``; returns early once ``stop`` (a ``threading.Event``) is set, dropping the chunk
+    under way."""
+    for k in acc.missing():
+        lo, hi = acc.ranges[k]
+        part = tracer.render_samples(settings, lo, hi, progress, stop=stop)
+        if stop is not None and stop.is_set():
+            return
+        acc.add(k, part)
+
+
 def render_file(scene_path: str | os.PathLike, settings: RenderSettings, camera: str | None = None,
                 overrides: dict | None = None, aovs: list[str] | None = None, ocio: str | None = None,
                 progress_factory=None, scheduler: str | None = None, workers: int | None = None,
-                working_space: str | None = None, render_context: str = "usdBrdf") -> RenderResult:
+                working_space: str | None = None, render_context: str = "usdBrdf",
+                accumulation: Accumulation | None = None, stop=None, digest: str | None = None,
+                max_triangles: int | None = None, worker_threads: int = 1) -> RenderResult:
     """Load, render (threads, or Dask when ``scheduler``/``workers`` asks for it) and return the image.
 
     ``render_context`` is ``usdBrdf`` (measured shaders first) or ``universal`` (every
     Material by its UsdPreviewSurface, as a renderer without usd_brdf sees it).
+    ``accumulation`` continues a partial render (:mod:`.progressive`); once ``stop`` is
+    set the render ends early and the result holds the samples done (``complete`` false,
+    no AOVs). The scene is loaded once per process (:mod:`.tracers`).
     """
+    from .scene_meshes import TRIANGLE_LIMIT
+
     start = time.perf_counter()
-    scene = load_scene(scene_path, camera=camera, overrides=overrides, ocio=ocio, working_space=working_space,
-                       render_context=render_context)
-    if scene.camera is None:
-        raise SceneError(f"{scene_path}: no UsdGeom.Camera to render from")
-    tracer = Tracer(scene)
-    total_paths = settings.width * settings.height * settings.spp
-    if scheduler is not None or (workers is not None and workers > 1):
-        image = render_distributed(scene_path, settings, camera, overrides, ocio, scheduler, workers,
-                                   progress_factory, working_space, render_context)
-    else:
-        bar = progress_factory(total_paths) if progress_factory else None
-        image = render_scene(tracer, settings, bar.update if bar else None)
+    digest = digest or scene_digest(scene_path)
+    limit = TRIANGLE_LIMIT.get() if max_triangles is None else max_triangles
+    tracer = tracer_for(scene_path, digest, camera, overrides, ocio, working_space, render_context, limit)
+    scene = tracer.scene
+    acc = accumulation if accumulation is not None else Accumulation(settings.spp)
+    n_pix = settings.width * settings.height
+    total_paths = n_pix * settings.spp
+    done_before = n_pix * acc.spp_done
+    bar = None
+    if progress_factory:
+        bar = progress_factory(total_paths, initial=done_before) if done_before else progress_factory(total_paths)
+    try:
+        if scheduler is not None or (workers is not None and workers > 1):
+            render_distributed(scene_path, settings, camera, overrides, ocio, scheduler, workers,
+                               bar.update if bar else None, working_space, render_context, accumulation=acc, stop=stop, digest=digest,
+                               max_triangles=limit, worker_threads=worker_threads)
+        else:
+            render_chunks(tracer, settings, acc, bar.update if bar else None, stop)
+    finally:
         if bar:
             bar.close()
-    extra = aov_pass(tracer, settings, aovs) if aovs else {}
+    extra = aov_pass(tracer, settings, aovs) if aovs and acc.complete else {}
+    image = acc.image() if (acc.total is not None or acc.pending) else np.zeros((settings.height, settings.width, 3),
+                                                                              np.float32)
     seconds = time.perf_counter() - start
-    return RenderResult(image, settings, seconds, scene.working_space, scene_digest(scene_path), extra, total_paths,
-                        render_context)
+    return RenderResult(image, settings, seconds, scene.working_space, digest, extra, n_pix * acc.spp_done - done_before,
+                        render_context, acc)
 
 
 def metadata(result: RenderResult, scene_path, ocio: str | None) -> dict:
