@@ -35,9 +35,15 @@ open(sys.argv[1], "w").write(json.dumps({"code": code, "peak_mb": int(hwm.split(
 """
 
 
+#: Hostile cases put through :func:`refuse` and :func:`run_cli` by the running test (one test may loop over
+#: many cases, or hypothesis may draw many); tests/hostile/conftest.py records it for tools/hostile_campaign.py.
+CASES = [0]
+
+
 def refuse(call, *names: str, error: type[Exception] = UsdBrdfError) -> str:
     """Run ``call()``, expect ``error``, and return its message after checking it is one line that
     mentions every one of ``names`` (the file, the field); a hang guard of :data:`HANG_SECONDS`."""
+    CASES[0] += 1
     start = time.monotonic()
     with pytest.raises(error) as info:
         call()
@@ -54,6 +60,7 @@ def run_cli(tmp_path: Path, *argv, timeout: float = 120) -> tuple[int, str, floa
     """``usd-brdf argv...`` in a child process: (exit code, stderr, peak MB, seconds).
 
     The generous ``timeout`` only guards against a hang; :func:`check_refused` asserts the real bound."""
+    CASES[0] += 1
     report = tmp_path / f"child-{time.monotonic_ns()}.json"
     start = time.monotonic()
     proc = subprocess.run([sys.executable, "-c", CHILD, str(report), *map(str, argv)], cwd=tmp_path,
