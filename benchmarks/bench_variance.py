@@ -31,7 +31,6 @@ import numpy as np
 
 from usd_brdf.render import crossval
 from usd_brdf.render.render import render_scene
-from usd_brdf.render.rng import SAMPLERS
 from usd_brdf.render.scene import load_scene
 from usd_brdf.render.tracer import RenderSettings, Tracer
 
@@ -41,11 +40,19 @@ DEPTH = 6
 WORKING = "Linear Rec.709 (sRGB)"
 
 
-def ours(tracer: Tracer, res: int, spp: int, seeds, sampler: str, depth: int = DEPTH) -> np.ndarray:
-    """``(N, H, W, 3)`` float64 renders, one per seed."""
-    threads = os.cpu_count() or 1
-    return np.stack([render_scene(tracer, RenderSettings(res, res, spp, int(s), depth, threads, sampler=sampler))
-                     for s in seeds]).astype(np.float64)
+CONFIGS = ("independent:0", "zsobol:0", "independent:2", "zsobol:2")   # sampler:dome_candidates; the first is
+                                                                          # the previous renderer
+
+
+def _settings(config: str, res: int, spp: int, seed: int, depth: int) -> RenderSettings:
+    sampler, candidates = config.split(":")
+    return RenderSettings(res, res, spp, int(seed), depth, os.cpu_count() or 1, sampler=sampler,
+                          dome_candidates=int(candidates))
+
+
+def ours(tracer: Tracer, res: int, spp: int, seeds, config: str, depth: int = DEPTH) -> np.ndarray:
+    """``(N, H, W, 3)`` float64 renders, one per seed, with ``config`` (sampler:dome_candidates)."""
+    return np.stack([render_scene(tracer, _settings(config, res, spp, s, depth)) for s in seeds]).astype(np.float64)
 
 
 def mitsuba(probe: Path, res: int, spp: int, seeds, depth: int = DEPTH, variant: str = "scalar_rgb"):
@@ -76,14 +83,14 @@ def _summary(var: np.ndarray, mask: np.ndarray) -> dict:
     return {"mean": float(var[mask].mean()), "median": float(np.median(var[mask]))}
 
 
-def bench_scene(res: int, spp: int, n_seeds: int, variant: str) -> dict:
+def bench_scene(res: int, spp: int, n_seeds: int, variant: str, configs=CONFIGS) -> dict:
     seeds = range(1, n_seeds + 1)
     with tempfile.TemporaryDirectory() as tmp:
         plain = crossval.plain_probe(PROBE, Path(tmp) / "city.exr")
         tracer = Tracer(load_scene(crossval.write_usd(Path(tmp) / "xval.usda", plain), overrides=crossval.models(),
                                    working_space=WORKING))
         mask = geometry_mask(tracer, res)
-        stacks = {s: ours(tracer, res, spp, seeds, s) for s in SAMPLERS}
+        stacks = {c: ours(tracer, res, spp, seeds, c) for c in configs}
         theirs = mitsuba(plain, res, spp, seeds, variant=variant)
     out: dict = {"scene": "bench (crossval)", "res": res, "spp": spp, "seeds": n_seeds, "max_depth": DEPTH,
                  "geometry_pixels": int(mask.sum())}
@@ -98,8 +105,10 @@ def bench_scene(res: int, spp: int, n_seeds: int, variant: str) -> dict:
         m_theirs = theirs.mean(axis=0)
         for s, stack in stacks.items():
             out[f"{s}_mean_rel_diff_to_mitsuba"] = round(float(abs(stack.mean() - m_theirs.mean()) / m_theirs.mean()), 4)
-    out["zsobol_over_independent_per_pixel_ratio_median"] = round(float(
-        np.median(var["zsobol"][mask] / np.maximum(var["independent"][mask], 1e-30))), 3)
+    base = configs[0]
+    for c in configs[1:]:
+        out[f"{c}_over_{base}_per_pixel_ratio_median"] = round(float(
+            np.median(var[c][mask] / np.maximum(var[base][mask], 1e-30))), 3)
     return out
 
 
@@ -112,7 +121,7 @@ def _write_exr(path: Path, image: np.ndarray) -> Path:
     return path
 
 
-def demo_shot(demo: Path, res: int, spp: int, n_seeds: int, flip_spp: int) -> dict:
+def demo_shot(demo: Path, res: int, spp: int, n_seeds: int, flip_spp: int, configs=CONFIGS) -> dict:
     """The silk shot of a demo folder: variance in the cloth mask, noise FLIP and measured FLIP."""
     from usd_brdf.compare.compare import compare
     from usd_brdf.demo.photography import PLATE_COLORSPACE
@@ -125,29 +134,29 @@ def demo_shot(demo: Path, res: int, spp: int, n_seeds: int, flip_spp: int) -> di
     mask_img, _ = read_rgb(mask_png, "mask", ValueError)
     full = mask_img[..., 0] > 0.5
     frame = full.shape[0]
-    threads = os.cpu_count() or 1
     out: dict = {"scene": str(scene), "working_space": loaded.working_space, "variance_res": res, "variance_spp": spp,
                  "seeds": n_seeds, "flip_res": frame, "flip_spp": flip_spp}
     small = full[::frame // res, ::frame // res] if frame % res == 0 and frame >= res else np.ones((res, res), bool)
     var = {}
-    for s in SAMPLERS:
+    for s in configs:
         stack = ours(tracer, res, spp, range(1, n_seeds + 1), s, depth=8)
         var[s] = per_sample_variance(stack, spp)
         out[f"{s}_cloth_per_sample_variance"] = _summary(var[s], small)
         out[f"{s}_cloth_relative_sd"] = round(float(np.sqrt(var[s][small] / np.maximum(
             stack.mean(axis=0).mean(axis=-1)[small] ** 2, 1e-30)).mean()), 3)
-    out["cloth_variance_ratio_zsobol_to_independent"] = round(
-        float(var["zsobol"][small].mean() / var["independent"][small].mean()), 3)
+    for c in configs[1:]:
+        out[f"cloth_variance_ratio_{c}_to_{configs[0]}"] = round(
+            float(var[c][small].mean() / var[configs[0]][small].mean()), 3)
     if flip_spp:
         with tempfile.TemporaryDirectory() as tmp:
-            for s in SAMPLERS:
+            for s in configs:
                 exrs = []
                 for seed in (1, 101):
-                    image = render_scene(tracer, RenderSettings(frame, frame, flip_spp, seed, 8, threads, sampler=s))
-                    exrs.append(_write_exr(Path(tmp) / f"{s}_{seed}.exr", image))
-                noise = compare(exrs[0], exrs[1], Path(tmp) / f"noise_{s}", cg_colorspace=loaded.working_space,
+                    image = render_scene(tracer, _settings(s, frame, flip_spp, seed, 8))
+                    exrs.append(_write_exr(Path(tmp) / f"{s.replace(':', '_')}_{seed}.exr", image))
+                noise = compare(exrs[0], exrs[1], Path(tmp) / f"noise_{s.replace(':', '_')}", cg_colorspace=loaded.working_space,
                                 photo_colorspace=loaded.working_space, mask=str(mask_png), exposure_match="frame")
-                measured = compare(exrs[0], plate, Path(tmp) / f"measured_{s}", cg_colorspace=loaded.working_space,
+                measured = compare(exrs[0], plate, Path(tmp) / f"measured_{s.replace(':', '_')}", cg_colorspace=loaded.working_space,
                                    photo_colorspace=PLATE_COLORSPACE, mask=str(mask_png), exposure_match="frame")
                 out[f"{s}_noise_flip_mean"] = round(noise.frame.metrics.flip_mean, 4)
                 out[f"{s}_measured_flip_mean"] = round(measured.frame.metrics.flip_mean, 4)
@@ -162,13 +171,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--variant", default="scalar_rgb", help="Mitsuba 3 variant (its sampler is independent)")
     parser.add_argument("--demo", type=Path, help="a demo output folder: measure its silk shot instead")
     parser.add_argument("--demo-spp", type=int, default=0, help="spp of the two FLIP renders (0: skip FLIP)")
+    parser.add_argument("--configs", default=",".join(CONFIGS),
+                        help="comma-separated sampler:dome_candidates; the first is the baseline of the ratios")
     args = parser.parse_args(argv)
     if args.seeds < 2:
         parser.error("--seeds: at least 2")
     if args.demo:
-        result = demo_shot(args.demo, args.res, args.spp, args.seeds, args.demo_spp)
+        result = demo_shot(args.demo, args.res, args.spp, args.seeds, args.demo_spp, tuple(args.configs.split(",")))
     else:
-        result = bench_scene(args.res, args.spp, args.seeds, args.variant)
+        result = bench_scene(args.res, args.spp, args.seeds, args.variant, tuple(args.configs.split(",")))
     print(json.dumps(result))
     return 0
 

@@ -21,7 +21,7 @@ from numba import njit
 
 from .sobol import layout, zsobol
 
-DIMS_PER_BOUNCE = 8
+DIMS_PER_BOUNCE = 24
 CAMERA_DIMS = 2             # pixel jitter (a 2D pair); bounce b starts at CAMERA_DIMS + b * DIMS_PER_BOUNCE
 # The numbers of a bounce, as offsets from bounce_dim(b, 0). 2D samples start on an even
 # offset, so a low-discrepancy stream stratifies them jointly.
@@ -29,7 +29,12 @@ LIGHT_SAMPLE = 0            # (2) the point on the chosen light
 BSDF_SAMPLE = 2             # (2) the direction within the chosen lobe
 LIGHT_CHOICE = 4            # which light
 LOBE_CHOICE = 5             # which BSDF lobe
-ROULETTE = 6                # Russian roulette; offset 7 is spare
+ROULETTE = 6                # Russian roulette
+RIS_SELECT = 7              # which candidate the resampled dome estimator keeps
+RIS_LIGHT = 8               # (2 each) dome candidates 1..3 (candidate 0 is LIGHT_SAMPLE)
+RIS_BSDF = 14               # (2 each) BSDF candidates 1..3 (candidate 0 is the continuation)
+RIS_LOBE = 20               # lobe choices of BSDF candidates 1..3; 23 is spare
+MAX_CANDIDATES = 4          # per strategy
 SAMPLERS = ("zsobol", "independent")
 
 _M1 = np.uint64(0xBF58476D1CE4E5B9)

@@ -31,6 +31,7 @@ import numpy as np
 
 from . import rng
 from .kernels import shade_hits
+from .lights import DomeLight
 from .sampling import power_heuristic
 
 RR_DEPTH = 3
@@ -48,6 +49,7 @@ class RenderSettings:
     threads: int = 2
     batch_paths: int = 32768        # paths traced together (numpy overhead against cache size)
     sampler: str = "zsobol"         # the sample stream (rng.SAMPLERS): "zsobol" or "independent"
+    dome_candidates: int = 2        # resampled dome NEE: candidates per strategy (0: NEE + power-heuristic MIS)
 
 
 class Tracer:
@@ -108,6 +110,9 @@ class Tracer:
     def radiance(self, pixels: np.ndarray, samples: np.ndarray, settings: RenderSettings) -> np.ndarray:
         """Radiance ``(N, 3)`` of the paths (pixel index, sample index) of one batch."""
         w, h = settings.width, settings.height
+        if not 0 <= settings.dome_candidates <= rng.MAX_CANDIDATES:
+            raise ValueError(f"dome_candidates {settings.dome_candidates}: expected 0 to {rng.MAX_CANDIDATES}")
+        resampled = settings.dome_candidates > 0
         path_id = pixels.astype(np.uint64) * np.uint64(settings.spp) + samples.astype(np.uint64)
         stream = rng.stream(settings.sampler, settings.seed, w, h, settings.spp)
         jitter = stream.uniforms(path_id, 0, rng.CAMERA_DIMS)
@@ -128,7 +133,7 @@ class Tracer:
             if depth == 0:                                   # the far clipping plane
                 t = np.where(t <= t_max, t, np.inf)
                 prim = np.where(np.isfinite(t), prim, -1)
-            self._add_emission(L, T, alive, o, d, t, prim, prev_pdf, prev_p, depth)
+            self._add_emission(L, T, alive, o, d, t, prim, prev_pdf, prev_p, depth, resampled)
             if self.emissive is not None:                   # emissive surfaces: found only by the path
                 hits = prim >= 0
                 L[alive[hits]] += T[alive[hits]] * self.emissive[self.scene.material_ids[prim[hits]]]
@@ -141,7 +146,8 @@ class Tracer:
             T_a, pid = T[alive], path_id[alive]
             p, frame, ng, wo, mats, uv = self._shading(prim, bu, bv, d)
             u = stream.uniforms(pid, rng.bounce_dim(depth, 0), rng.DIMS_PER_BOUNCE)
-            contrib, new_d, new_pdf, throughput, ok = self._scatter(p, frame, ng, wo, mats, uv, u)
+            contrib, new_d, new_pdf, throughput, ok = self._scatter(p, frame, ng, wo, mats, uv, u,
+                                                                    settings.dome_candidates)
             L[alive] += T_a * contrib
             T_a = T_a * throughput
             if depth + 1 >= RR_DEPTH:
@@ -159,8 +165,9 @@ class Tracer:
             alive = alive[ok]
         return L
 
-    def _add_emission(self, L, T, alive, o, d, t, prim, prev_pdf, prev_p, depth):
-        """Emission reached by the rays of this bounce (area lights before ``t``; infinite lights on a miss)."""
+    def _add_emission(self, L, T, alive, o, d, t, prim, prev_pdf, prev_p, depth, resampled=False):
+        """Emission reached by the rays of this bounce (area lights before ``t``; infinite lights on a miss).
+        With ``resampled`` a dome is seen by camera rays only: NEE covers the rest (:meth:`_nee_resampled`)."""
         n_lights = max(len(self.lights), 1)
         for light in self.area_lights:
             t_l, Le = light.intersect(o, d)
@@ -175,6 +182,8 @@ class Tracer:
             return
         d_miss = d[miss]
         for light in self.infinite_lights:
+            if resampled and depth > 0 and isinstance(light, DomeLight):
+                continue
             Le, pdf_light = light.miss(d_miss)
             if depth == 0:
                 weight = np.ones(len(d_miss))
@@ -193,10 +202,11 @@ class Tracer:
                    np.ascontiguousarray(d), p, frame, ng, wo, mats, uv)
         return p, frame, ng, wo, mats, uv
 
-    def _scatter(self, p, frame, ng, wo, mats, uv, u):
+    def _scatter(self, p, frame, ng, wo, mats, uv, u, candidates=0):
         """NEE contribution ``(N, 3)`` (without the path throughput), and the continuation:
         new world direction, its BSDF density, the throughput factor and validity. ``u``:
-        the bounce's ``(N, rng.DIMS_PER_BOUNCE)`` sample values."""
+        the bounce's ``(N, rng.DIMS_PER_BOUNCE)`` sample values; ``candidates``: the
+        resampled dome estimator's candidates per strategy (0: plain NEE, :meth:`_nee`)."""
         n = len(p)
         contrib = np.zeros((n, 3))
         new_d = np.zeros((n, 3))
@@ -209,27 +219,35 @@ class Tracer:
         for m in groups:
             sel = slice(None) if len(groups) == 1 else np.nonzero(mats == m)[0]
             bsdf = self.scene.materials[m].bsdf_at(uv[sel])
-            if self.lights:
-                contrib[sel] = self._nee(p[sel], frame[sel], ng[sel], wo[sel], bsdf, light_ix[sel],
-                                         u[sel, rng.LIGHT_SAMPLE], u[sel, rng.LIGHT_SAMPLE + 1])
-            wo_m, frame_m = wo[sel], frame[sel]
-            wi, pdf, valid = bsdf.sample(wo_m, u[sel, rng.LOBE_CHOICE], u[sel, rng.BSDF_SAMPLE],
-                                         u[sel, rng.BSDF_SAMPLE + 1])
+            wo_m, frame_m, ng_m, u_m = wo[sel], frame[sel], ng[sel], u[sel]
+            wi, pdf, valid = bsdf.sample(wo_m, u_m[:, rng.LOBE_CHOICE], u_m[:, rng.BSDF_SAMPLE],
+                                         u_m[:, rng.BSDF_SAMPLE + 1])
             wi_w = np.einsum("nji,nj->ni", frame_m, wi)
-            valid &= np.einsum("ij,ij->i", wi_w, ng[sel]) > 0.0     # no leaks through the geometric surface
+            valid &= np.einsum("ij,ij->i", wi_w, ng_m) > 0.0     # no leaks through the geometric surface
             f = bsdf.eval(wi, wo_m)
             weight = f * (wi[:, 2] / np.maximum(pdf, 1e-300))[:, None]
             weight[~valid] = 0.0
+            if self.lights:
+                contrib[sel] = self._nee(p[sel], frame_m, ng_m, wo_m, bsdf, light_ix[sel], u_m,
+                                         (wi, wi_w, pdf, valid), candidates)
             new_d[sel], new_pdf[sel], factor[sel], ok[sel] = wi_w, pdf, weight, valid
         return contrib, new_d, new_pdf, factor, ok
 
-    def _nee(self, p, frame, ng, wo, bsdf, light_ix, u1, u2):
-        """Light-sampling contribution f cos Li w / pdf per vertex (no path throughput)."""
+    def _nee(self, p, frame, ng, wo, bsdf, light_ix, u, continuation, candidates):
+        """Light-sampling contribution f cos Li w / pdf per vertex (no path throughput): one
+        light chosen uniformly; the dome by :meth:`_nee_resampled` when ``candidates``."""
         out = np.zeros((len(p), 3))
         n_lights = len(self.lights)
+        u1, u2 = u[:, rng.LIGHT_SAMPLE], u[:, rng.LIGHT_SAMPLE + 1]
         for k, light in enumerate(self.lights):
             sel = np.arange(len(p)) if n_lights == 1 else np.nonzero(light_ix == k)[0]
             if len(sel) == 0:
+                continue
+            if candidates and isinstance(light, DomeLight):
+                rows = sel if n_lights > 1 else slice(None)
+                out[sel] = n_lights * self._nee_resampled(
+                    p[rows], frame[rows], ng[rows], wo[rows], bsdf if n_lights == 1 else bsdf.subset(sel),
+                    light, u[rows], tuple(c[rows] for c in continuation), candidates)
                 continue
             p_k = p if n_lights == 1 else p[sel]
             frame_k = frame if n_lights == 1 else frame[sel]
@@ -257,6 +275,72 @@ class Tracer:
             else:
                 weight = power_heuristic(pdf_sel, bsdf.pdf(wi[idx], wo_k[idx]))
             out[sel[idx]] = f * Li[idx] * (wi[idx, 2] * weight / pdf_sel)[:, None]
+        return out
+
+    def _nee_resampled(self, p, frame, ng, wo, bsdf, light, u, continuation, m):
+        """The dome's direct light by resampled importance sampling (Talbot et al. 2005) over
+        ``m`` dome samples and ``m`` BSDF samples (the first is the path's continuation).
+
+        Candidate ``x`` gets the weight ``p_hat(x) / (m p_dome(x) + m p_bsdf(x))`` (the balance
+        heuristic over all candidates, Bitterli et al. 2020's generalised RIS), with the target
+        ``p_hat = mean_RGB(f Le) cos(theta_i)``, the unshadowed integrand; one candidate ``y``
+        is kept with probability proportional to its weight and the estimate is
+        ``f Le cos (y) V(y) / p_hat(y) * sum of weights`` (no path throughput): unbiased
+        wherever ``p_hat > 0`` covers the integrand, and it covers the dome's whole
+        contribution, so rays that escape after a bounce add no dome emission.
+        Directions world unless named local; densities per steradian; f without cosine."""
+        n = len(p)
+        wi_c, pdf_c, valid_c = continuation[0], continuation[2], continuation[3]
+        wi_l, wiw_l, le_l, pl_l, ok_l = [], [], [], [], []
+        for c in range(m):                                     # dome samples
+            k = rng.LIGHT_SAMPLE if c == 0 else rng.RIS_LIGHT + 2 * (c - 1)
+            wi_w, _, Le, pdf_l = light.sample(p, u[:, k], u[:, k + 1])
+            wi_l.append(np.einsum("nij,nj->ni", frame, wi_w))
+            wiw_l.append(wi_w)
+            le_l.append(Le)
+            pl_l.append(pdf_l)
+            ok_l.append(pdf_l > 0.0)
+        for c in range(m):                                     # BSDF samples
+            if c == 0:
+                wi, pdf_b, valid = wi_c, pdf_c, valid_c
+            else:
+                k = rng.RIS_BSDF + 2 * (c - 1)
+                wi, pdf_b, valid = bsdf.sample(wo, u[:, rng.RIS_LOBE + c - 1], u[:, k], u[:, k + 1])
+            wi_w = np.einsum("nji,nj->ni", frame, wi)
+            Le, pdf_l = light.miss(wi_w)
+            wi_l.append(wi)
+            wiw_l.append(wi_w)
+            le_l.append(Le)
+            pl_l.append(pdf_l)
+            ok_l.append(valid & (pdf_b > 0.0))
+        wi, wi_w, Le = np.concatenate(wi_l), np.concatenate(wiw_l), np.concatenate(le_l)
+        pdf_l, ok = np.concatenate(pl_l), np.concatenate(ok_l)
+        rows = np.tile(np.arange(n), 2 * m)
+        wo_r, ng_r = wo[rows], ng[rows]
+        ok &= (wi[:, 2] > 0.0) & (np.einsum("ij,ij->i", wi_w, ng_r) > 0.0) & np.all(np.isfinite(wi), axis=1)
+        f = np.zeros((len(wi), 3))
+        pdf_b = np.zeros(len(wi))
+        idx = np.nonzero(ok)[0]
+        if len(idx):
+            b = bsdf.subset(rows[idx])
+            f[idx] = b.eval(wi[idx], wo_r[idx])
+            pdf_b[idx] = b.pdf(wi[idx], wo_r[idx])
+        target = np.where(ok, np.mean(f * Le, axis=1) * np.maximum(wi[:, 2], 0.0), 0.0)
+        denom = m * (pdf_l + pdf_b)
+        w = np.where((target > 0.0) & (denom > 0.0), target / np.maximum(denom, 1e-300), 0.0).reshape(2 * m, n)
+        cdf = np.cumsum(w, axis=0)
+        total = cdf[-1]
+        pick = np.minimum(np.argmax(cdf > (u[:, rng.RIS_SELECT] * total)[None, :], axis=0), 2 * m - 1)
+        chosen = pick * n + np.arange(n)
+        has = np.nonzero(total > 0.0)[0]
+        out = np.zeros((n, 3))
+        if len(has) == 0:
+            return out
+        y = chosen[has]
+        origin = p[has] + ng[has] * self.offset
+        free = ~self._occluded(origin, wi_w[y], np.full(len(has), FAR))
+        has, y = has[free], y[free]
+        out[has] = f[y] * Le[y] * (wi[y, 2] * total[has] / target[y])[:, None]
         return out
 
     # --- images ---------------------------------------------------------------------
