@@ -9,6 +9,7 @@ import sys
 
 from ..errors import UsdBrdfError
 from .codes import ExitCode
+from ..progress import EVERY_S, ProgressLines
 from .common import at_least, progress_bar
 
 
@@ -24,8 +25,14 @@ def _overrides(items: list[str] | None) -> dict:
     return overrides
 
 
-def _bar(total: int, initial: int = 0):
-    return progress_bar(total, "render", "path", initial)
+def _bars(every_s: float):
+    """Progress: tqdm in a terminal, else a line every ``every_s`` seconds (logs, farm jobs)."""
+    def bar(total: int, initial: int = 0):
+        if sys.stderr.isatty():
+            return progress_bar(total, "render", "path", initial)
+        return ProgressLines(total, "render", "path", initial, every_s=every_s)
+
+    return bar
 
 
 def _resume_command() -> str:
@@ -45,7 +52,8 @@ def cmd_render(args: argparse.Namespace) -> int:
         result = render_to_file(args.scene, args.out, settings, camera=args.camera, overrides=_overrides(args.model),
                                 aovs=[a for a in (args.aov or "").split(",") if a], ocio=args.ocio,
                                 render_context=args.render_context, display=args.display,
-                                display_name=args.display_name, view=args.view, progress_factory=_bar,
+                                display_name=args.display_name, view=args.view,
+                                progress_factory=_bars(args.progress_every),
                                 scheduler=args.scheduler, workers=args.workers, confine=args.confine,
                                 max_triangles=args.max_triangles, working_space=args.working_space,
                                 resume=args.resume, stop=stop.event, worker_threads=args.worker_threads)
@@ -93,6 +101,8 @@ def add(sub) -> None:
     where = r.add_mutually_exclusive_group()
     where.add_argument("--workers", type=at_least(1), help="render on a local Dask cluster of N worker processes")
     where.add_argument("--scheduler", help="render on an existing Dask scheduler (tcp://host:port)")
+    r.add_argument("--progress-every", type=float, default=EVERY_S, metavar="S",
+                   help=f"without a terminal, a progress line every S seconds (default {EVERY_S:g})")
     r.add_argument("--worker-threads", type=at_least(1), default=1,
                    help="threads per Dask worker task (numba, BLAS, batches; default 1: scale out by workers)")
     r.set_defaults(func=cmd_render)

@@ -144,7 +144,13 @@ def _run_chunks(client, acc: Accumulation, scene_path, digest, camera, overrides
                 continue
             for future in batch:
                 k = index[future.key]
-                acc.add(k, future.result())
+                try:
+                    part = future.result()
+                except Exception:
+                    if stop is not None and stop.is_set():     # Ctrl-C in a terminal reaches the workers too
+                        return
+                    raise
+                acc.add(k, part)
                 if progress:
                     progress(n_pix * (ranges[k][1] - ranges[k][0]))
     finally:

@@ -126,12 +126,22 @@ def render_chunks(tracer: Tracer, settings: RenderSettings, acc: Accumulation, p
     """Render ``acc``'s missing chunks in order on this machine's threads, adding each to
     ``acc``; returns early once ``stop`` (a ``threading.Event``) is set, dropping the chunk
     under way."""
+    n_pix = settings.width * settings.height
     for k in acc.missing():
         lo, hi = acc.ranges[k]
-        part = tracer.render_samples(settings, lo, hi, progress, stop=stop)
-        if stop is not None and stop.is_set():
+        done = [0]
+
+        def count(paths, done=done):
+            done[0] += paths
+            if progress is not None:
+                progress(paths)
+
+        part = tracer.render_samples(settings, lo, hi, count, stop=stop)
+        if done[0] < n_pix * (hi - lo):         # stopped: batches were skipped
             return
         acc.add(k, part)
+        if stop is not None and stop.is_set():
+            return
 
 
 def render_file(scene_path: str | os.PathLike, settings: RenderSettings, camera: str | None = None,
