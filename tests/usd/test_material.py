@@ -8,6 +8,7 @@ from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import write_table
 from usd_brdf.usd import register
 from usd_brdf.usd.material import measured_inputs
+from usd_brdf.usd.store import file_digest
 from tests.conftest import run_cli
 
 
@@ -21,8 +22,9 @@ def test_inputs_follow_the_interface_and_stronger_opinions(capsys, tmp_path):
     root = tmp_path / "assets" / "wool" / "wool.usda"
     stage = Usd.Stage.Open(str(root))
     inputs = measured_inputs(UsdShade.Material(stage.GetDefaultPrim()))
-    assert inputs.shader == "/wool/MeasuredBrdf" and inputs.table_authored == "./tables/wool.exr"
-    assert inputs.table == tmp_path / "assets" / "wool" / "v001" / "tables" / "wool.exr"
+    stored = f"{file_digest(table)[:16]}.exr"          # content-addressed, shared by the versions
+    assert inputs.shader == "/wool/MeasuredBrdf" and inputs.table_authored == f"../tables/{stored}"
+    assert inputs.table == tmp_path / "assets" / "wool" / "tables" / stored
     assert (inputs.scale, inputs.tint, inputs.tangent_rotation_deg) == (1.0, (1.0, 1.0, 1.0), 0.0)
 
     # A shot's opinion on the Material's interface reaches the shader (session layer here).

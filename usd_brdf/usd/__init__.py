@@ -14,6 +14,8 @@ from ..errors import UsdBrdfError
 
 SCHEMA_NAME = "MeasuredBrdfAPI"
 SHADER_ID = "UsdBrdfMeasured"
+#: The measured shader's Sdr source type on published shaders (``info:usdBrdf:sourceAsset``).
+SOURCE_TYPE = "usdBrdf"
 
 
 class UsdError(UsdBrdfError):
@@ -99,8 +101,16 @@ def shell_exports(env: dict[str, str] | None = None) -> str:
 
 @lru_cache(maxsize=1)
 def register() -> Path:
-    """Register the schema plugin and the shader definition; returns the plugin folder."""
-    from pxr import Plug, Sdr, Usd, UsdShade
+    """Register the schema plugin and the shader definition; returns the plugin folder.
+
+    The shader definition is found by the same filesystem discovery ``usd-brdf env``
+    sets up (``Sdr.FsHelpersDiscoverShaderNodes`` on :func:`plugin_dir`'s ``shaders``),
+    so Sdr sees the same node, source type ``''`` (UsdShade's parser of ``.usda``
+    definitions has none: it parses any source type), either way. Published shaders do
+    not depend on either: they name the asset's own copy of the definition
+    (``info:usdBrdf:sourceAsset``, :data:`SOURCE_TYPE`).
+    """
+    from pxr import Plug, Sdr, Usd
 
     folder = plugin_dir()
     Plug.Registry().RegisterPlugins(str(folder))
@@ -109,11 +119,14 @@ def register() -> Path:
                        "usd_brdf.usd.register() must run before the first stage is opened")
     registry = Sdr.Registry()
     if not registry.GetShaderNodeByIdentifier(SHADER_ID):
-        path = folder / "shaders" / f"{SHADER_ID}.usda"
-        stage = Usd.Stage.Open(str(path))
-        shader = UsdShade.Shader(stage.GetPrimAtPath(f"/{SHADER_ID}")) if stage else None
-        if not shader:
-            raise UsdError(f"{path}: no Shader prim /{SHADER_ID}")
-        for result in UsdShade.ShaderDefUtils.GetDiscoveryResults(shader, str(path)):
-            registry.AddDiscoveryResult(result)
+        for result in Sdr.FsHelpersDiscoverShaderNodes([str(folder / "shaders")], ["usda"], True):
+            if result.identifier == SHADER_ID:
+                registry.AddDiscoveryResult(result)
+        if not registry.GetShaderNodeByIdentifier(SHADER_ID):
+            raise UsdError(f"{shader_definition()}: Sdr found no shader {SHADER_ID} in it")
     return folder
+
+
+def shader_definition() -> Path:
+    """The UsdBrdfMeasured shader's Sdr definition file (copied into every published asset)."""
+    return plugin_dir() / "shaders" / f"{SHADER_ID}.usda"

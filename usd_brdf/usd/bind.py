@@ -85,6 +85,7 @@ def bind_all(shot: str | os.PathLike, bindings: list[tuple[str | os.PathLike, li
     scope_spec = Sdf.CreatePrimInLayer(layer, scope)
     if not shot_stage.GetPrimAtPath(scope):
         scope_spec.specifier, scope_spec.typeName = Sdf.SpecifierDef, "Scope"
+    _model_kinds(layer, shot_stage, root.GetPath(), scope)
     rel_name = "material:binding" + (f":{purpose}" if purpose else "")
     for material, prims in bindings:
         material = Path(material)
@@ -170,6 +171,18 @@ def _author_binding(spec, rel_name: str, mat_path, strength: str) -> None:
     rel = Sdf.RelationshipSpec(spec, rel_name, custom=False)
     rel.targetPathList.explicitItems = [mat_path]
     rel.SetInfo("bindMaterialAs", strength)
+
+
+def _model_kinds(layer, shot_stage, root_path, scope) -> None:
+    """Keep the model hierarchy intact down to the bound materials (components): a shot root
+    without a kind becomes an ``assembly`` and a materials scope without one a ``group``, in
+    the override layer (a kind the shot authors is left alone)."""
+    from pxr import Kind, Usd
+
+    for path, kind in ((root_path, Kind.Tokens.assembly), (scope, Kind.Tokens.group)):
+        prim = shot_stage.GetPrimAtPath(path)
+        if not (prim and Usd.ModelAPI(prim).GetKind()):
+            layer.GetPrimAtPath(path).kind = kind
 
 
 def _relative(target: Path, layer: Path) -> str:

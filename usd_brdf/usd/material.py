@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import SHADER_ID, UsdError
+from . import SHADER_ID, SOURCE_TYPE, UsdError
 from .shading import input_value
 
 FALLBACKS = {"scale": 1.0, "tint": (1.0, 1.0, 1.0), "tangentRotation": 0.0}
@@ -36,9 +36,21 @@ def measured_shader(material):
     from pxr import UsdShade
 
     source = material.ComputeSurfaceSource("usdBrdf")[0]     # falls back to universal
-    if source and UsdShade.Shader(source.GetPrim()).GetIdAttr().Get() == SHADER_ID:
+    if source and is_measured_shader(UsdShade.Shader(source.GetPrim())):
         return source
     return None
+
+
+def is_measured_shader(shader) -> bool:
+    """Whether a UsdShade.Shader is UsdBrdfMeasured: declared by its source asset (source type
+    ``usdBrdf``, sub-identifier ``UsdBrdfMeasured``: what publish authors) or by ``info:id``
+    (assets published before the shader carried its definition)."""
+    from pxr import UsdShade
+
+    if shader.GetImplementationSource() == UsdShade.Tokens.sourceAsset:
+        asset = shader.GetSourceAsset(SOURCE_TYPE)
+        return bool(asset and asset.path) and shader.GetSourceAssetSubIdentifier(SOURCE_TYPE) == SHADER_ID
+    return shader.GetShaderId() == SHADER_ID
 
 
 def measured_inputs(material) -> MeasuredInputs | None:

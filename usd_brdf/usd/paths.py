@@ -16,9 +16,12 @@ all use these rules.
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 from .layers import URL, walk
+
+_VERSION_FOLDER = re.compile(r"^v\d{3,}$")
 
 
 def authored_problem(authored: str) -> str | None:
@@ -30,6 +33,24 @@ def authored_problem(authored: str) -> str | None:
     return None
 
 
+def asset_root(layer_path: str | os.PathLike) -> Path:
+    """The folder of the asset a layer belongs to: for a layer of a published version
+    (``NAME/vNNN/*.usda`` beside the asset's root layer ``NAME/NAME.usda``) the asset's
+    folder ``NAME``, whose ``tables`` and ``shaders`` its versions share; else the layer's folder."""
+    folder = Path(os.path.abspath(layer_path)).parent
+    if _VERSION_FOLDER.match(folder.name) and (folder.parent / f"{folder.parent.name}.usda").is_file():
+        return folder.parent
+    return folder
+
+
+def inside_asset(authored: str, layer_path: str | os.PathLike) -> bool:
+    """Whether the relative path ``authored``, anchored at the layer's folder, stays inside
+    :func:`asset_root` once normalised (``..`` may climb to the asset root, never out of it)."""
+    root = asset_root(layer_path)
+    where = Path(os.path.normpath(Path(os.path.abspath(layer_path)).parent / authored))
+    return where.is_relative_to(root)
+
+
 def escapes(layer_path: str | os.PathLike, root: str | os.PathLike | None = None) -> list[str]:
     """One message per asset path, in the layer at ``layer_path`` or any layer it composes,
     that is a URL, absolute, unresolvable, not a regular file, resolves outside ``root``
@@ -37,7 +58,7 @@ def escapes(layer_path: str | os.PathLike, root: str | os.PathLike | None = None
     files (:func:`usd_brdf.usd.layers.walk`), nothing is composed and nothing outside the
     root is opened. An empty list means the asset is self-contained."""
     layer_path = Path(layer_path)
-    root = Path(root) if root is not None else layer_path.resolve().parent
+    root = Path(root) if root is not None else asset_root(layer_path).resolve()
     return [p.line() for p in walk(layer_path, [root], relative_only=True).problems]
 
 

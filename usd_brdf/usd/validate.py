@@ -32,12 +32,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import SCHEMA_NAME, UsdError, open_stage
-from .paths import authored_problem
+from .paths import asset_root, authored_problem, inside_asset
 
 
 @dataclass(frozen=True)
 class Finding:
-    severity: str        # "error" or "warning"
+    severity: str        # "error", "warning", or "note" (a check this USD build cannot make; no verdict)
     where: str           # a prim path, or the file
     rule: str
     message: str
@@ -58,14 +58,20 @@ class Validation:
         return sum(f.severity == "error" for f in self.findings)
 
     @property
+    def warnings(self) -> int:
+        return sum(f.severity == "warning" for f in self.findings)
+
+    @property
     def verdict(self) -> str:
-        return "fail" if self.errors else ("warn" if self.findings else "pass")
+        return "fail" if self.errors else ("warn" if self.warnings else "pass")
 
     def lines(self) -> list[str]:
         return [f.line() for f in self.findings]
 
     def summary(self) -> str:
-        return f"{self.path}: {self.errors} error(s), {len(self.findings) - self.errors} warning(s)"
+        notes = len(self.findings) - self.errors - self.warnings
+        return (f"{self.path}: {self.errors} error(s), {self.warnings} warning(s)"
+                + (f", {notes} note(s) (checks this USD build cannot make)" if notes else ""))
 
 
 def validate_file(path: str | os.PathLike) -> Validation:
@@ -88,8 +94,9 @@ def validate(path: str | os.PathLike) -> list[Finding]:
     if not Usd.SchemaRegistry().FindAppliedAPIPrimDefinition(SCHEMA_NAME):
         findings.append(Finding("error", str(path), "schema-registered", f"{SCHEMA_NAME} is not registered"))
     for prim in stage.Traverse():
+        findings += _model_hierarchy(prim)
         if prim.IsA(UsdShade.Material):
-            findings += _material(prim, UsdShade)
+            findings += _material(prim, UsdShade) + _mdl(prim, UsdShade)
     return findings + _default_prim(stage, path)
 
 
@@ -108,7 +115,7 @@ def _layer_findings(path: Path) -> tuple[list[Finding], bool]:
     if path.suffix == ".usdz":
         return findings, True
     asset = is_material_asset(layer)
-    result = walk(path, [path.resolve().parent] if asset else None, relative_only=asset)
+    result = walk(path, [asset_root(path).resolve()] if asset else None, relative_only=asset)
     where = f"/{layer.defaultPrim}" if asset and layer.defaultPrim else str(path)
     rule = "asset-inside-root" if asset else "layer-stack"
     # A shot's missing files are UsdValidation's (composition errors, missing references) to report.
@@ -173,8 +180,75 @@ def _usd_validation(stage, UsdValidation) -> list[Finding]:
         where = sites[0] if sites else stage.GetRootLayer().identifier
         name = error.GetValidator().GetMetadata().name if error.GetValidator() else error.GetName()
         severity = "error" if kind == UsdValidation.ValidationErrorType.Error else "warning"
-        out.append(Finding(severity, where, name, " ".join(error.GetMessage().split())))
+        message = " ".join(error.GetMessage().split())
+        missing = _missing_sdr_plugin(error.GetName(), message)
+        if missing:
+            severity, message = "note", f"{message} ({missing})"
+        out.append(Finding(severity, where, name, message))
     return out
+
+
+#: Sdr plugins usd-core does not ship: the shaders they define cannot be looked up here.
+_SDR_PLUGINS = {
+    "mdl": ("sourceType 'mdl'", "this USD build has no Sdr parser for MDL (usd-core ships none; Omniverse's "
+            "has one): the module is checked by the mdl-module rule instead"),
+    "mtlx": ("shaderId 'ND_", "this USD build has no MaterialX Sdr plugin (usd-core ships none): the node is "
+             "checked against MaterialX's own library where the materialx package is installed"),
+}
+
+
+def _missing_sdr_plugin(name: str, message: str) -> str | None:
+    """Why a ShaderSdrCompliance finding is about this USD build, not the file: a shader of
+    an Sdr plugin (MDL, MaterialX) that is not installed. None for any other finding, or
+    when the plugin is there (then the finding stands)."""
+    from pxr import Sdr
+
+    if name not in ("MissingSourceTypeInRegistry", "MissingShaderIdInRegistry"):
+        return None
+    registry = Sdr.Registry()
+    for source_type, (marker, why) in _SDR_PLUGINS.items():
+        if marker in message and source_type not in registry.GetAllShaderNodeSourceTypes():
+            if source_type == "mtlx" and any(i.startswith("ND_") for i in registry.GetShaderNodeIdentifiers()):
+                return None
+            return why
+    return None
+
+
+def _model_hierarchy(prim) -> list[Finding]:
+    """``model-hierarchy``: a prim with a kind is a model (``IsModel()``), i.e. every ancestor
+    is a group-kinded model (group, assembly), so model traversals reach it."""
+    from pxr import Usd
+
+    kind = Usd.ModelAPI(prim).GetKind()
+    if not kind or prim.IsModel() or kind == "subcomponent":
+        return []
+    parent = prim.GetParent()
+    while parent and not parent.IsPseudoRoot() and parent.IsGroup():
+        parent = parent.GetParent()
+    return [Finding("warning", str(prim.GetPath()), "model-hierarchy",
+                    f"kind {kind!r}, but not a model: {parent.GetPath()} is not a group-kinded model (kind "
+                    f"{Usd.ModelAPI(parent).GetKind() or 'none'!r}); model traversals stop there")]
+
+
+def _mdl(prim, UsdShade) -> list[Finding]:
+    """``mdl-module``: the module an ``mdl`` surface names resolves, and its text is sound at the
+    syntax level (:func:`usd_brdf.usd.mdl.check_module`: version, ``::df`` imported, the
+    sub-identifier exported, every resource relative and resolving). MDL is not compiled here."""
+    from .mdl import check_module
+
+    output = UsdShade.Material(prim).GetSurfaceOutput("mdl")
+    sources = output.GetConnectedSources()[0] if output else []
+    if not sources:
+        return []
+    shader = UsdShade.Shader(sources[0].source.GetPrim())
+    asset = shader.GetSourceAsset("mdl") if shader.GetImplementationSource() == "sourceAsset" else None
+    where = str(shader.GetPath())
+    if not asset or not asset.path:
+        return [Finding("error", where, "mdl-module", "the mdl surface has no info:mdl:sourceAsset")]
+    if not asset.resolvedPath or not Path(asset.resolvedPath).is_file():
+        return [Finding("error", where, "mdl-module", f"@{asset.path}@ does not resolve to a file")]
+    check = check_module(asset.resolvedPath, shader.GetSourceAssetSubIdentifier("mdl") or None)
+    return [Finding("error", where, "mdl-module", problem) for problem in check.problems]
 
 
 def _material(prim, UsdShade) -> list[Finding]:
@@ -204,21 +278,35 @@ def _table(prim, where: str) -> list[Finding]:
     if value is None or not value.path:
         return [Finding("error", where, "table-authored", "inputs:usdBrdf:table has no value")]
     authored = value.path
-    if authored_problem(authored) or ".." in Path(authored).parts:
+    layer = attr.GetPropertyStack()[0].layer
+    if authored_problem(authored) or (".." in Path(authored).parts and not _stays_inside(authored, layer)):
         return [Finding("error", where, "table-path", f"@{authored}@ must be relative and stay inside the asset "
-                                                      "(no '..', absolute path or URL)")]
+                                                      "(no '..' out of it, no absolute path or URL)")]
     from pxr import Ar
 
     if value.resolvedPath and Ar.IsPackageRelativePath(value.resolvedPath):
         return _packaged(prim, where, authored, value.resolvedPath)
     if not value.resolvedPath or not Path(value.resolvedPath).is_file():
         return [Finding("error", where, "table-resolves", f"@{authored}@ does not resolve to a file")]
-    layer = attr.GetPropertyStack()[0].layer
-    root = Path(layer.realPath).resolve().parent
+    root = asset_root(layer.realPath).resolve()
     real = Path(value.resolvedPath).resolve()
     if not real.is_relative_to(root):
         return [Finding("error", where, "table-inside-root", f"@{authored}@ resolves to {real}, outside {root}")]
     return _header(prim, where, real)
+
+
+def _stays_inside(authored: str, layer) -> bool:
+    """Whether a relative path with ``..`` stays inside the asset: the asset root of the layer
+    that authors it (:func:`usd_brdf.usd.paths.asset_root`), or, in a usdz, the package."""
+    import posixpath
+
+    from pxr import Ar
+
+    if Ar.IsPackageRelativePath(layer.identifier):
+        inner = Ar.SplitPackageRelativePathInner(layer.identifier)[1]
+        norm = posixpath.normpath(posixpath.join(posixpath.dirname(inner), authored))
+        return norm != ".." and not norm.startswith("../")
+    return bool(layer.realPath) and inside_asset(authored, layer.realPath)
 
 
 def _packaged(prim, where: str, authored: str, resolved: str) -> list[Finding]:
