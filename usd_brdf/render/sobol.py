@@ -11,7 +11,10 @@ pixels", SIGGRAPH Asia 2020; Pharr, Jakob and Humphreys, *PBR* 4th ed., 8.7.7):
 * for every pair of dimensions, that index is shuffled by a random permutation of each
   of its base-4 digits, chosen by a hash of the digits above it (and of the pair and
   seed): each pixel still receives one whole block of the sequence, but which block,
-  and in which order, is decorrelated between pixels and between pairs;
+  and in which order, is decorrelated between pixels and between pairs. The digits of
+  the sample number (below ``2^m``) take only the permutations that keep the binary
+  structure (one of 8; pbrt-v4 draws from all 24), so the first ``2^k`` samples of a
+  pixel, for every k, are an aligned block: a net, as progressive renders need;
 * the pair's two coordinates are Sobol' dimensions 0 (van der Corput) and 1 (the Pascal
   matrix mod 2), the 2D (0, 2)-sequence; every block of ``2^k`` points aligned at a
   multiple of ``2^k`` is a (0, k, 2)-net: each elementary interval of area ``2^-k``
@@ -125,8 +128,17 @@ def _shuffled_index(morton, log2_spp, n_digits, pair_key, perms):
         shift = np.uint64(2 * i - odd)
         digit = (morton >> shift) & np.uint64(3)
         higher = morton >> (shift + np.uint64(2))
-        p = (_mix64(higher ^ pair_key) >> np.uint64(24)) % np.uint64(24)
-        index |= np.uint64(perms[p, digit]) << shift
+        h = _mix64(higher ^ pair_key)
+        if 2 * i - odd + 2 <= log2_spp:
+            # A digit of the sample number: only the 8 permutations that keep {0, 1} and {2, 3}
+            # together (its two bits flipped, the low one by a hash of the high one), so
+            # every 2^k-sample prefix of a pixel is an aligned block of the sequence: a net.
+            hi = digit >> np.uint64(1)
+            lo = (digit ^ (h >> (np.uint64(1) + hi))) & np.uint64(1)
+            index |= ((((hi ^ h) & np.uint64(1)) << np.uint64(1)) | lo) << shift
+        else:
+            p = (h >> np.uint64(24)) % np.uint64(24)
+            index |= np.uint64(perms[p, digit]) << shift
     if odd:
         bit = morton & np.uint64(1)
         index |= bit ^ (_mix64((morton >> np.uint64(1)) ^ pair_key) & np.uint64(1))
