@@ -58,3 +58,28 @@ def test_seeds_give_different_zsobol_images(tracer):
     b = render_scene(tracer, RenderSettings(8, 8, 4, seed=2, max_depth=2))
     assert not np.array_equal(a, b)
     assert np.array_equal(a, render_scene(tracer, RenderSettings(8, 8, 4, seed=1, max_depth=2, threads=1)))
+
+
+def test_render_sampler_option_picks_the_stream_and_records_it(capsys, tmp_path):
+    import json
+
+    import OpenImageIO as oiio
+
+    from usd_brdf.cli import EXIT_OK, EXIT_USAGE
+    from tests.conftest import run_cli
+
+    scene = crossval.write_usd(tmp_path / "xval.usda", real_file("hdri", "city.exr"))
+    images = {}
+    for sampler in ("zsobol", "independent"):
+        out = tmp_path / f"{sampler}.exr"
+        code, _, err = run_cli(capsys, "render", scene, "--out", out, "--res", "16", "12", "--spp", "4",
+                               "--max-depth", "2", "--sampler", sampler)
+        assert code == EXIT_OK, err
+        buf = oiio.ImageBuf(str(out))
+        assert json.loads(buf.spec().get_string_attribute("usdBrdf:render"))["sampler"] == sampler
+        images[sampler] = buf.get_pixels(oiio.FLOAT)
+    assert not np.array_equal(images["zsobol"], images["independent"])
+    with pytest.raises(SystemExit) as exc:                 # argparse refuses it before anything runs
+        run_cli(capsys, "render", scene, "--out", tmp_path / "x.exr", "--sampler", "halton")
+    assert exc.value.code == EXIT_USAGE and "--sampler" in capsys.readouterr().err
+    assert not (tmp_path / "x.exr").exists()

@@ -47,7 +47,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     from ..render.tracer import RenderSettings
 
     width, height = args.res
-    settings = RenderSettings(width, height, args.spp, args.seed, args.max_depth, args.threads or os.cpu_count() or 1)
+    settings = RenderSettings(width, height, args.spp, args.seed, args.max_depth, args.threads or os.cpu_count() or 1,
+                              sampler=args.sampler)
     with StopOnSignals() as stop:
         result = render_to_file(args.scene, args.out, settings, camera=args.camera, overrides=_overrides(args.model),
                                 aovs=[a for a in (args.aov or "").split(",") if a], ocio=args.ocio,
@@ -75,6 +76,8 @@ def add(sub) -> None:
     r.add_argument("--res", nargs=2, type=int, default=(512, 512), metavar=("W", "H"))
     r.add_argument("--spp", type=int, default=64, help="samples per pixel (default 64)")
     r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--sampler", choices=("zsobol", "independent"), default="zsobol",
+                   help="sample stream: zsobol (Owen-scrambled Sobol', default) or independent (a hash per number)")
     r.add_argument("--max-depth", type=at_least(0), default=8, help="maximum path length in bounces (default 8)")
     r.add_argument("--confine", action="append", metavar="DIR",
                    help="read only files under DIR (repeatable): the scene, its layers, payloads, tables and "

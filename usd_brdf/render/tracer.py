@@ -4,18 +4,24 @@ A batch of paths advances one bounce at a time. At every vertex:
 
 1. **Emission found by the path**: rays that miss the geometry see the lights at
    infinity (dome, distant cones); rays that pass an area light see it. Beyond the
-   camera ray, emission is weighted by the power heuristic against light sampling.
+   camera ray, emission is weighted by the power heuristic against light sampling;
+   with the resampled dome estimator (``dome_candidates > 0``, the default) a dome is
+   seen by camera rays only, since its NEE covers all of its light.
 2. **Next-event estimation**: one light chosen uniformly, a direction sampled from it,
    a shadow ray; weighted by the power heuristic against BSDF sampling (weight 1 for
-   delta lights).
+   delta lights). A dome instead gets resampled importance sampling: of
+   ``dome_candidates`` dome samples and as many BSDF samples (the first is the path's
+   continuation), weighted by the unshadowed ``f Le cos`` over the balance-heuristic
+   density, one is kept and gets the shadow ray (:meth:`Tracer._nee_resampled`): the
+   product of a glossy lobe and a broad sky is sampled far better than by either alone.
 3. **BSDF sampling** continues the path; the throughput takes ``f cos / pdf``.
 4. **Russian roulette** from ``RR_DEPTH`` on, with survival ``min(0.95, max T)``.
 
 Shading is two-sided: the shading frame turns to the side the path arrives from.
 Embree's ``tnear`` is fixed at 0, so every secondary ray starts ``offset`` away from
 the surface along the geometric normal, on the side it leaves toward. A path's
-random numbers are a pure function of (seed, pixel, sample, dimension)
-(:mod:`.rng`), and a batch's pixel sums add its samples in a fixed order: the image
+random numbers are a pure function of (seed, pixel, sample, dimension) in the stream
+``RenderSettings.sampler`` names (:mod:`.rng`: ZSobol, the default, or independent), and a batch's pixel sums add its samples in a fixed order: the image
 does not depend on how the work is split.
 
 Radiance is in the scene's linear RGB (the lights' and materials' colour space).
@@ -50,6 +56,18 @@ class RenderSettings:
     batch_paths: int = 32768        # paths traced together (numpy overhead against cache size)
     sampler: str = "zsobol"         # the sample stream (rng.SAMPLERS): "zsobol" or "independent"
     dome_candidates: int = 2        # resampled dome NEE: candidates per strategy (0: NEE + power-heuristic MIS)
+
+
+def _bounce_uniforms(stream, pid, depth: int, candidates: int) -> np.ndarray:
+    """``(N, rng.DIMS_PER_BOUNCE)`` sample values of a bounce; only the dimensions the
+    estimators use with ``candidates`` are drawn (the rest stay 0). A value does not depend
+    on which others are drawn with it."""
+    u = np.zeros((len(pid), rng.DIMS_PER_BOUNCE))
+    extra = max(candidates - 1, 0)
+    for k0, k in ((0, rng.RIS_LIGHT + 2 * extra), (rng.RIS_BSDF, 2 * extra), (rng.RIS_LOBE, extra)):
+        if k:
+            u[:, k0:k0 + k] = stream.uniforms(pid, rng.bounce_dim(depth, k0), k)
+    return u
 
 
 class Tracer:
@@ -145,7 +163,7 @@ class Tracer:
                 break
             T_a, pid = T[alive], path_id[alive]
             p, frame, ng, wo, mats, uv = self._shading(prim, bu, bv, d)
-            u = stream.uniforms(pid, rng.bounce_dim(depth, 0), rng.DIMS_PER_BOUNCE)
+            u = _bounce_uniforms(stream, pid, depth, settings.dome_candidates)
             contrib, new_d, new_pdf, throughput, ok = self._scatter(p, frame, ng, wo, mats, uv, u,
                                                                     settings.dome_candidates)
             L[alive] += T_a * contrib
