@@ -90,9 +90,10 @@ def add(sub) -> None:
     r.add_argument("--aov", help="comma-separated AOV layers in the EXR: albedo, normal, depth")
     r.add_argument("--model", action="append", metavar="MATERIAL=MODEL",
                    help="render a Material with an analytic model from usd_brdf.models (repeatable)")
-    r.add_argument("--render-context", choices=("usdBrdf", "universal"), default="usdBrdf",
+    r.add_argument("--render-context", choices=("usdBrdf", "universal", "mtlx"), default="usdBrdf",
                    help="usdBrdf: measured shaders first (default); universal: every Material by its "
-                        "UsdPreviewSurface fallback, as a renderer without usd_brdf sees it")
+                        "UsdPreviewSurface fallback, as a renderer without usd_brdf sees it; mtlx: the "
+                        "OpenPBR Surface graph (outputs:mtlx:surface), as a MaterialX renderer sees it")
     r.add_argument("--ocio", help="OCIO config URI or path (default: $OCIO, else the pinned built-in)")
     r.add_argument("--working-space", metavar="NAME",
                    help="the linear OCIO colour space to render in, e.g. 'Linear Rec.709 (sRGB)' (default: the "

@@ -1,5 +1,5 @@
-"""The demo's picture: the photograph, the measured render and the UsdPreviewSurface
-fallback side by side, each render titled with its verdict and metrics against the
+"""The demo's picture: the photograph, the measured render, the UsdPreviewSurface
+fallback and (when rendered) the OpenPBR Surface fit side by side, each render titled with its verdict and metrics against the
 photograph (display-referred images, as the approval reports show them)."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from ..compare.approval_report import ApprovalReport
 
 
 def side_by_side(out: Path, photo_png: Path, measured_png: Path, plastic_png: Path, measured: ApprovalReport,
-                 plastic: ApprovalReport) -> None:
+                 plastic: ApprovalReport, openpbr_png: Path | None = None, openpbr: ApprovalReport | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -30,7 +30,9 @@ def side_by_side(out: Path, photo_png: Path, measured_png: Path, plastic_png: Pa
     panels = [(pixels(photo_png), "photograph (8-bit sRGB plate)\nground truth, original probe"),
               (pixels(measured_png), caption("measured table, reconstructed probe", measured)),
               (pixels(plastic_png), caption("UsdPreviewSurface fallback", plastic))]
-    fig, axes = plt.subplots(1, 3, figsize=(12, 4.6), dpi=100)
+    if openpbr_png is not None:
+        panels.append((pixels(openpbr_png), caption("OpenPBR Surface fit (mtlx)", openpbr)))
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 4.6), dpi=100)
     for ax, (image, title) in zip(axes, panels):
         ax.imshow(image, interpolation="nearest")
         ax.set_title(title, fontsize=10)

@@ -19,20 +19,24 @@ def _e(text) -> str:
     return html.escape(str(text))
 
 
+COLUMNS = (("measured", "measured"), ("plastic", "UsdPreviewSurface"), ("openpbr", "OpenPBR (mtlx)"))
+
+
 def _metrics_table(point: dict) -> str:
+    columns = [c for c, _ in COLUMNS if c in point]
     rows = []
     for key, label in (("flip_mean", "FLIP mean"), ("flip_p95", "FLIP p95"), ("de2000_mean", "CIEDE2000 mean"),
                        ("de2000_p95", "CIEDE2000 p95"), ("exposure_stops", "exposure match (stops)")):
         if key not in point["measured"]:
             continue
-        m, p = point["measured"][key], point["plastic"][key]
         ratio = point["ratios"].get(key)
         fmt = (lambda v: f"{v:+.3f}") if key == "exposure_stops" else (lambda v: f"{v:.4f}")
-        rows.append(f"<tr><td>{label}</td><td>{fmt(m)}</td><td>{fmt(p)}</td>"
-                    f"<td>{'' if ratio is None else f'{ratio:.2f}x'}</td></tr>")
-    verdicts = (f"<tr><th>verdict</th><th class='{point['measured']['verdict']}'>{point['measured']['verdict']}</th>"
-                f"<th class='{point['plastic']['verdict']}'>{point['plastic']['verdict']}</th><th></th></tr>")
-    return ("<table><tr><th></th><th>measured</th><th>UsdPreviewSurface</th><th>fallback / measured</th></tr>"
+        cells = "".join(f"<td>{fmt(point[c][key])}</td>" for c in columns)
+        rows.append(f"<tr><td>{label}</td>{cells}<td>{'' if ratio is None else f'{ratio:.2f}x'}</td></tr>")
+    verdicts = ("<tr><th>verdict</th>" + "".join(f"<th class='{point[c]['verdict']}'>{point[c]['verdict']}</th>"
+                                                 for c in columns) + "<th></th></tr>")
+    heads = "".join(f"<th>{title}</th>" for c, title in COLUMNS if c in columns)
+    return (f"<table><tr><th></th>{heads}<th>best fallback / measured</th></tr>"
             + verdicts + "".join(rows) + "</table>")
 
 
@@ -89,9 +93,13 @@ def write_index(path: Path, summary: dict) -> None:
     point = summary["point"]
     holds = point["holds"]
     r = point["ratios"]
+    best = "the best fallback's" if "openpbr" in point else "the UsdPreviewSurface fallback's"
     claim = (f"The measured silk passes its approval; its FLIP is {r['flip_mean']:.2f}x and its CIEDE2000 "
-             f"{r['de2000_mean']:.2f}x lower than the UsdPreviewSurface fallback's (required: "
+             f"{r['de2000_mean']:.2f}x lower than {best} (required: "
              f"{point['required_ratio']:.0f}x).")
+    if "openpbr_vs_plastic" in point:
+        claim += (f" The OpenPBR Surface fit's FLIP is {point['openpbr_vs_plastic']['flip_mean']:.2f}x the "
+                  f"UsdPreviewSurface's (target: <= {point['openpbr_target']:.1f}x).")
     if not holds:
         claim = "NOT SHOWN: " + claim.replace("passes", f"is '{point['measured']['verdict']}'")
     total = summary["seconds"]

@@ -64,9 +64,12 @@ class DemoResult:
         m, p, r = point["measured"], point["plastic"], point["ratios"]
         verdict = ("the measured material passes and beats the fallback" if self.holds else
                    "NOT SHOWN: the measured material does not pass with 2x lower FLIP and CIEDE2000")
+        o = point.get("openpbr")
+        openpbr = (f"OpenPBR: {o['verdict']} (FLIP {o['flip_mean']:.4f}, dE00 {o['de2000_mean']:.3f}); "
+                   if o else "")
         return [f"measured: {m['verdict']} (FLIP {m['flip_mean']:.4f}, dE00 {m['de2000_mean']:.3f}); "
                 f"UsdPreviewSurface: {p['verdict']} (FLIP {p['flip_mean']:.4f}, dE00 {p['de2000_mean']:.3f}); "
-                f"fallback/measured: FLIP {r['flip_mean']:.2f}x, dE00 {r['de2000_mean']:.2f}x",
+                + openpbr + f"best fallback/measured: FLIP {r['flip_mean']:.2f}x, dE00 {r['de2000_mean']:.2f}x",
                 f"{verdict}; {self.summary['seconds']:.0f} s; open {self.out_dir / 'index.html'}"]
 
 

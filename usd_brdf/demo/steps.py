@@ -314,7 +314,7 @@ def relight(ctx: Context) -> None:
 # --- renders -----------------------------------------------------------------------
 
 
-SEEDS = {"measured": 1, "plastic": 2, "truth": 3}
+SEEDS = {"measured": 1, "plastic": 2, "truth": 3, "openpbr": 4}
 
 
 def _render(ctx: Context, st, scene: Path, name: str, spp: int, context: str = "usdBrdf",
@@ -350,6 +350,13 @@ def render_plastic(ctx: Context) -> None:
                 context="universal")
         st.outputs = ["renders/plastic.exr"]
     ctx.keep("renders", "UsdPreviewSurface fallback, reconstructed probe", ctx.path("renders", "plastic.png"))
+
+
+def render_openpbr(ctx: Context) -> None:
+    with ctx.run.stage("render: OpenPBR Surface fit (mtlx)") as st:
+        _render(ctx, st, ctx.path("shot", "shot_silk_set_probe.usda"), "openpbr", ctx.settings.spp, context="mtlx")
+        st.outputs = ["renders/openpbr.exr"]
+    ctx.keep("renders", "OpenPBR Surface fit (mtlx context), reconstructed probe", ctx.path("renders", "openpbr.png"))
 
 
 def photograph(ctx: Context) -> None:
@@ -435,34 +442,53 @@ def compare_plastic(ctx: Context) -> None:
     _compare(ctx, "plastic", "UsdPreviewSurface fallback vs photograph")
 
 
+def compare_openpbr(ctx: Context) -> None:
+    _compare(ctx, "openpbr", "OpenPBR Surface fit vs photograph")
+
+
 def side_by_side(ctx: Context) -> None:
     from .figure import side_by_side as draw
 
     out = ctx.path("side_by_side.png")
     with ctx.run.stage("side-by-side") as st:
         draw(out, ctx.path("renders", "plate.png"), ctx.path("approval", "measured", "cg.png"),
-             ctx.path("approval", "plastic", "cg.png"), ctx.values["measured"], ctx.values["plastic"])
-        st.command = "(photograph | measured | UsdPreviewSurface, through the report's display/view)"
+             ctx.path("approval", "plastic", "cg.png"), ctx.values["measured"], ctx.values["plastic"],
+             ctx.path("approval", "openpbr", "cg.png"), ctx.values["openpbr"])
+        st.command = "(photograph | measured | UsdPreviewSurface | OpenPBR, through the report's display/view)"
         st.summary = f"wrote {ctx.run.rel(out)}"
         st.outputs = ["side_by_side.png"]
     ctx.keep("approval", "side by side", out)
 
 
 STAGES = (acquire_start, probe, photograph, acquire_finish, clean, resample, figures, publish, bind, relight,
-          render_measured, render_plastic, compare_measured, compare_plastic, side_by_side)
+          render_measured, render_plastic, render_openpbr, compare_measured, compare_plastic, compare_openpbr,
+          side_by_side)
 
 RATIO_REQUIRED = 2.0
 
 
+OPENPBR_TARGET = 0.6      # issue 19: OpenPBR FLIP at most 0.6x the UsdPreviewSurface's (reported, not required)
+
+
 def the_point(ctx: Context) -> dict:
-    """Does the measured material pass, with FLIP and CIEDE2000 at least 2x below the fallback's?"""
+    """Does the measured material pass, with FLIP and CIEDE2000 at least 2x below the best
+    fallback's (per metric, the better of the UsdPreviewSurface and, when rendered, the
+    OpenPBR fit)?"""
     from dataclasses import asdict
 
-    measured, plastic = ctx.values["measured"], ctx.values["plastic"]
-    m = {**asdict(measured.frame.metrics), "exposure_stops": measured.exposure_match.stops}
-    p = {**asdict(plastic.frame.metrics), "exposure_stops": plastic.exposure_match.stops}
-    ratios = {k: p[k] / max(m[k], 1e-12) for k in ("flip_mean", "de2000_mean")}
-    holds = measured.verdict == "pass" and all(r >= RATIO_REQUIRED for r in ratios.values())
-    return {"holds": bool(holds), "required_ratio": RATIO_REQUIRED,
-            "measured": {"verdict": measured.verdict, **m}, "plastic": {"verdict": plastic.verdict, **p},
-            "ratios": ratios, "plate_exposure": ctx.values.get("exposure")}
+    def metrics(report):
+        return {"verdict": report.verdict, **asdict(report.frame.metrics), "exposure_stops": report.exposure_match.stops}
+
+    m, p = metrics(ctx.values["measured"]), metrics(ctx.values["plastic"])
+    fallbacks = {"plastic": p}
+    point = {"required_ratio": RATIO_REQUIRED, "measured": m, "plastic": p,
+             "plate_exposure": ctx.values.get("exposure")}
+    if ctx.values.get("openpbr") is not None:
+        o = metrics(ctx.values["openpbr"])
+        fallbacks["openpbr"] = point["openpbr"] = o
+        point["openpbr_vs_plastic"] = {k: o[k] / max(p[k], 1e-12) for k in ("flip_mean", "de2000_mean")}
+        point["openpbr_target"] = OPENPBR_TARGET
+    best = {k: min(fallbacks, key=lambda name: fallbacks[name][k]) for k in ("flip_mean", "de2000_mean")}
+    ratios = {k: fallbacks[best[k]][k] / max(m[k], 1e-12) for k in best}
+    holds = m["verdict"] == "pass" and all(r >= RATIO_REQUIRED for r in ratios.values())
+    return {"holds": bool(holds), **point, "ratios": ratios, "best_fallback": best}

@@ -41,7 +41,7 @@ __all__ = ["GREY", "Material", "RENDER_CONTEXTS", "SKIPPED_TYPES", "Scene", "Sce
 
 log = logging.getLogger(__name__)
 
-RENDER_CONTEXTS = ("usdBrdf", "universal")   # measured shader first, or UsdPreviewSurface only
+RENDER_CONTEXTS = ("usdBrdf", "universal", "mtlx")   # measured shader first, UsdPreviewSurface only, or OpenPBR
 SKIPPED_TYPES = ("BasisCurves", "NurbsCurves", "Points", "PointInstancer", "NurbsPatch", "CylinderLight",
                  "DiskLight", "GeometryLight", "PortalLight", "Sphere", "Cube", "Cylinder", "Cone", "Capsule", "Plane")
 
@@ -112,7 +112,8 @@ def stage_to_scene(stage, camera: str | None = None, overrides: dict | None = No
     colors = ColorConverter(working, ocio)
     if render_context not in RENDER_CONTEXTS:
         raise SceneError(f"render context {render_context!r}: expected one of {', '.join(RENDER_CONTEXTS)}")
-    loader = MaterialLoader(overrides or {}, source, colors, measured=render_context == "usdBrdf")
+    loader = MaterialLoader(overrides or {}, source, colors, measured=render_context == "usdBrdf",
+                            mtlx=render_context == "mtlx")
     parts, lights, cameras, skipped = [], [], [], {}
     budget = TriangleBudget(max_triangles)
     for prim in Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()):

@@ -4,7 +4,10 @@ A Material is read by render-context priority: the ``usdBrdf`` measured shader (
 table, scale, tint and tangent rotation; :mod:`usd_brdf.usd.material`), else the
 universal UsdPreviewSurface (metallic workflow converted; a UsdUVTexture may drive
 ``diffuseColor``), else a grey 0.18 diffuse. With ``measured=False`` (the universal
-render context) the measured shader is skipped. ``overrides`` maps a Material's path
+render context) the measured shader is skipped; with ``mtlx=True`` (the mtlx render
+context, what a MaterialX renderer sees) the Material's ``outputs:mtlx:surface``
+``open_pbr_surface`` graph is rendered (:func:`usd_brdf.usd.mtlx.read_openpbr`,
+:func:`.openpbr_bsdf.openpbr_bsdf`), else the universal surface. ``overrides`` maps a Material's path
 to an analytic model from :mod:`usd_brdf.models`. BSDFs are in 1/sr without the cosine;
 USD colours are linear Rec.709.
 """
@@ -22,9 +25,11 @@ from ..errors import SceneError, TableError
 from ..models.preview import PreviewSurface
 from ..table.formats import read_table
 from ..usd.material import measured_inputs
+from ..usd.mtlx import read_openpbr
 from ..usd.shading import input_value
 from .bsdf import Bsdf, model_bsdf, preview_bsdf, textured_preview_bsdf
 from .measured import table_bsdf
+from .openpbr_bsdf import openpbr_bsdf
 from .texture import WRAPS, Texture, read_texture
 
 GREY = 0.18
@@ -37,7 +42,7 @@ class Material:
     bsdf: Bsdf
     tangent_rotation: float = 0.0       # radians, counter-clockwise about the normal from the mesh tangent
     name: str = "material"
-    kind: str = "preview"               # measured | preview | model | default
+    kind: str = "preview"               # measured | openpbr | preview | model | default
     emission: tuple[float, float, float] = (0.0, 0.0, 0.0)   # emitted radiance, W/(m^2 sr) (emissiveColor)
     texture: object = None              # a :class:`.texture.Texture` giving diffuseColor per hit, or None
     path: str = ""                      # the bound USD Material's prim path ("" for no binding)
@@ -81,9 +86,11 @@ class ColorConverter:
 class MaterialLoader:
     """One :class:`Material` per bound USD Material (tables read once per file)."""
 
-    def __init__(self, overrides: dict, source: str, colors: ColorConverter, measured: bool = True):
+    def __init__(self, overrides: dict, source: str, colors: ColorConverter, measured: bool = True,
+                 mtlx: bool = False):
         self.overrides = {str(k): v for k, v in overrides.items()}
         self.measured = measured          # False: the universal render context (UsdPreviewSurface only)
+        self.mtlx = mtlx                  # True: the mtlx render context (OpenPBR graph, else universal)
         self.source = source
         self.colors = colors
         self.materials: list[Material] = []
@@ -108,6 +115,10 @@ class MaterialLoader:
             return Material(bsdf, 0.0, f"{key} (model {getattr(model, 'name', 'model')})", "model")
         if not material:
             return Material(preview_bsdf(self.colors.preview(_grey())), 0.0, "default grey", "default")
+        graph = read_openpbr(material) if self.mtlx else None
+        if graph is not None:
+            bsdf = self.colors.bsdf(openpbr_bsdf(graph.surface), LINEAR_REC709)
+            return Material(bsdf, 0.0, key, "openpbr")
         inputs = measured_inputs(material) if self.measured else None
         if inputs is not None:
             return self._measured(inputs, key)

@@ -70,6 +70,7 @@ class Published:
     usdz: Path | None
     energy: object = None        # usd_brdf.table.energy.EnergyCheck of the table
     unchanged: bool = False      # the input was identical to this (existing) version: nothing written
+    openpbr_fit_error: float | None = None   # the OpenPBR Surface fit's (the mtlx context; usd_brdf.usd.mtlx)
 
     def warnings(self, table: str) -> list[str]:
         """The energy-gain warning, if the table gains energy (publish never changes the table)."""
@@ -83,7 +84,8 @@ class Published:
                     f"v{self.version:03d} ({self.version_layer}); nothing written (pass --force to publish "
                     f"a new version anyway)")
         return (f"wrote {self.root_layer} (version v{self.version:03d}: {self.version_layer}"
-                + (f", {self.usdz}" if self.usdz else "") + f"); preview fit error {self.preview_fit_error:.1%}")
+                + (f", {self.usdz}" if self.usdz else "") + f"); preview fit error {self.preview_fit_error:.1%}"
+                + (f", OpenPBR fit error {self.openpbr_fit_error:.1%}" if self.openpbr_fit_error is not None else ""))
 
 
 @dataclass(frozen=True)
@@ -106,6 +108,7 @@ def publish(table_path: str | os.PathLike, name: str, out_dir: str | os.PathLike
     register()
     from pxr import Sdf
 
+    from ..models.openpbr_fit import fit_openpbr
     from ..models.preview import fit_preview
     from ..table.energy import check_energy
     from ..table.formats import read_table
@@ -129,13 +132,14 @@ def publish(table_path: str | os.PathLike, name: str, out_dir: str | os.PathLike
     if version in existing and not force:
         raise UsdError(f"{root / tag}: version {version} of {name} exists; pass --force to replace it")
     fit = fit_preview(table.eval)
+    openpbr = fit_openpbr(table.eval)
     with tempfile.TemporaryDirectory(prefix="usd-brdf-publish-") as tmp:
         stored = _derived_tables(table_path, table, Path(tmp))
-        files = version_files(name, table, fit, stored)
+        files = version_files(name, table, fit, stored, openpbr)
         newest = max(existing) if existing else None
         if newest is not None and not force and same_content(root / f"v{newest:03d}", files, root, stored):
             return Published(root / f"{name}.usda", root / f"v{newest:03d}" / f"{name}.usda", newest, fit.error,
-                             None, check_energy(table), unchanged=True)
+                             None, check_energy(table), unchanged=True, openpbr_fit_error=openpbr.error)
         _write_version(root, tag, name, files, stored)
     versions = sorted(set(existing) | {version})
     root_layer = root / f"{name}.usda"
@@ -143,7 +147,7 @@ def publish(table_path: str | os.PathLike, name: str, out_dir: str | os.PathLike
     if usdz:
         package(root_layer, root / f"{name}.usdz")
     return Published(root_layer, root / tag / f"{name}.usda", version, fit.error,
-                     root / f"{name}.usdz" if usdz else None, check_energy(table))
+                     root / f"{name}.usdz" if usdz else None, check_energy(table), openpbr_fit_error=openpbr.error)
 
 
 def _derived_tables(table_path: Path, table, tmp: Path) -> dict[str, _Stored]:
@@ -182,10 +186,12 @@ def preview_table(table):
     return coarse.replace(provenance=provenance)
 
 
-def version_files(name: str, table, fit, stored: dict[str, _Stored]) -> dict[str, bytes]:
-    """Every file of a version folder, by name: the version layer, its table payload and,
-    for an isotropic table, the MDL module."""
+def version_files(name: str, table, fit, stored: dict[str, _Stored], openpbr=None) -> dict[str, bytes]:
+    """Every file of a version folder, by name: the version layer, its table payload,
+    the OpenPBR fit's ``.mtlx`` (with ``openpbr``, :mod:`usd_brdf.usd.mtlx`) and, for an
+    isotropic table, the MDL module."""
     from .mdl import mdl_identifier, module_text
+    from .mtlx import mtlx_text
 
     files = {f"{name}_table.usda": payload_layer_text(name, stored["table"].asset_path()).encode()}
     mdl = None
@@ -195,8 +201,11 @@ def version_files(name: str, table, fit, stored: dict[str, _Stored]) -> dict[str
         files[module] = module_text(material, stored["mbsdf"].asset_path(),
                                     f"the measured table {stored['table'].name}").encode()
         mdl = (f"./{module}", material)
+    if openpbr is not None:
+        files[f"{name}.mtlx"] = mtlx_text(name, openpbr.surface).encode()
     text = version_layer_text(name, stored["table"].asset_path(), table, fit,
-                              preview_asset=stored["preview"].asset_path(), payload=f"./{name}_table.usda", mdl=mdl)
+                              preview_asset=stored["preview"].asset_path(), payload=f"./{name}_table.usda", mdl=mdl,
+                              openpbr=openpbr)
     files[f"{name}.usda"] = text.encode()
     return files
 
@@ -225,6 +234,10 @@ def _write_version(root: Path, tag: str, name: str, files: dict[str, bytes], sto
     from .store import store_derived, store_file
 
     root.mkdir(parents=True, exist_ok=True)
+    for shared in (FOLDER, "shaders"):          # a planted link is replaced, never written through
+        if (root / shared).is_symlink() or ((root / shared).exists() and not (root / shared).is_dir()):
+            (root / shared).unlink()
+        (root / shared).mkdir(exist_ok=True)
     for item in stored.values():
         if item.derived:
             store_derived(item.source, root, item.name)
@@ -269,7 +282,7 @@ def payload_layer_text(name: str, table_asset: str) -> str:
 
 
 def version_layer_text(name: str, table_asset: str, table, fit, preview_asset: str | None = None,
-                       payload: str | None = None, mdl: tuple[str, str] | None = None) -> str:
+                       payload: str | None = None, mdl: tuple[str, str] | None = None, openpbr=None) -> str:
     """The version layer: the Material with MeasuredBrdfAPI, the measured shader, the preview
     fallback and, with ``mdl`` = (module path, material name), the MDL surface.
 
@@ -319,6 +332,11 @@ def version_layer_text(name: str, table_asset: str, table, fit, preview_asset: s
 
     if mdl is not None:
         _mdl_surface(material, interface, *mdl)
+    if openpbr is not None:     # the mtlx context: the OpenPBR Surface fit (usd_brdf.usd.mtlx)
+        from .mtlx import author_openpbr
+
+        prim.GetAttribute("usdBrdf:openPbrFitError").Set(float(openpbr.error))
+        author_openpbr(stage, material, openpbr.surface)
     if payload:
         prim.GetPayloads().AddPayload(Sdf.Payload(payload))
     return stage.GetRootLayer().ExportToString()
