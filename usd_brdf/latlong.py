@@ -1,16 +1,28 @@
 """Lat-long (equirectangular) images of the sphere of directions: the one home of the convention.
 
-The convention is UsdLux DomeLight's, the OpenEXR lat-long map. In the map's frame
-(the dome's frame, +Y the top pole), pixel column ``x`` of a ``W`` x ``H`` image is
-longitude ``pi - 2 pi (x + 0.5) / W`` and row ``y`` (row 0 at the top) latitude
-``pi/2 - pi (y + 0.5) / H``; latitude 0, longitude 0 is +Z and longitude +pi/2 is +X:
+The convention is UsdLux DomeLight's, the OpenEXR lat-long map, sampled as Mitsuba 3's
+``envmap`` samples it. In the map's frame (the dome's frame, +Y the top pole),
+latitude 0, longitude 0 is +Z and longitude +pi/2 is +X:
 
     d = (cos(lat) sin(lon), sin(lat), cos(lat) cos(lon))
 
-Texture coordinates ``(u, v)`` in [0, 1] run with the columns and rows (``u = (x +
-0.5) / W`` at a pixel centre). Values are looked up bilinearly between pixel
-centres, wrapping in longitude and clamping in latitude (as Mitsuba 3's envmap).
-A pixel covers the solid angle ``(2 pi / W) (pi / H) cos(lat)`` sr (no other cosine).
+Row ``y`` (row 0 at the top) of a ``W`` x ``H`` image lies at latitude
+``pi/2 - pi y / (H - 1)``: the first and last rows sit at the poles, as the OpenEXR
+map says ("pixel (min.x, min.y) has latitude +pi/2 ... (max.x, max.y) latitude -pi/2")
+and as Mitsuba 3 interpolates. Column ``x`` lies at longitude ``pi - 2 pi (x + 0.5) / W``
+(the texel centres, Mitsuba 3's columns). OpenEXR's text puts the first and last
+columns both on the seam (longitude +pi and -pi, spacing ``2 pi / (W - 1)``), which
+would show one direction twice; the two column mappings differ by under half a pixel
+(at most ``pi / W`` of longitude), and this module keeps Mitsuba's, so a probe lights a
+scene here as it does there.
+
+Texture coordinates ``(u, v)`` in [0, 1]: ``u = (pi - lon) / (2 pi)`` (column centres at
+``(x + 0.5) / W``), ``v = (pi/2 - lat) / pi`` (rows at ``y / (H - 1)``). Values are
+looked up bilinearly between the pixels, wrapping in longitude and clamping in
+latitude (as Mitsuba 3's envmap). Pixel ``(x, y)`` stands for the band of latitudes
+half a row either side of its own, clipped at the poles (the first and last rows
+cover half a row each): :func:`solid_angles` gives those solid angles in sr (they sum
+to 4 pi), the weights for integrating a map over the sphere.
 
 The per-direction kernels (:func:`direction_to_uv`, :func:`uv_to_direction`,
 :func:`bilinear`) are numba functions for other kernels to inline; :func:`directions`,
@@ -27,12 +39,34 @@ from numba import njit
 from .errors import SceneError
 
 
+def latitudes(height: int) -> np.ndarray:
+    """Latitude (rad) of each row, ``pi/2`` at row 0 to ``-pi/2`` at the last (0 for one row)."""
+    if height < 2:
+        return np.zeros(height)
+    return 0.5 * np.pi - np.pi * np.arange(height) / (height - 1)
+
+
+def longitudes(width: int) -> np.ndarray:
+    """Longitude (rad) of each column centre, from ``pi - pi / W`` down to ``-pi + pi / W``."""
+    return np.pi - 2.0 * np.pi * (np.arange(width) + 0.5) / width
+
+
 def directions(width: int, height: int) -> np.ndarray:
-    """Unit directions ``(H, W, 3)`` at the pixel centres, in the map's frame."""
-    lon = np.pi - 2.0 * np.pi * (np.arange(width) + 0.5) / width
-    lat = 0.5 * np.pi - np.pi * (np.arange(height) + 0.5) / height
-    la, lo = np.meshgrid(lat, lon, indexing="ij")
+    """Unit directions ``(H, W, 3)`` of the pixels, in the map's frame."""
+    la, lo = np.meshgrid(latitudes(height), longitudes(width), indexing="ij")
     return np.stack([np.cos(la) * np.sin(lo), np.sin(la), np.cos(la) * np.cos(lo)], axis=-1)
+
+
+def solid_angles(width: int, height: int) -> np.ndarray:
+    """Solid angle (sr) each pixel stands for, ``(H, W)``: a column's ``2 pi / W`` of longitude
+    times the band of latitudes within half a row of the pixel's (clipped at the poles);
+    they sum to 4 pi."""
+    if height < 2:
+        return np.full((height, width), 4.0 * np.pi / width)
+    half = 0.5 * np.pi / (height - 1)
+    lat = latitudes(height)
+    band = np.sin(np.minimum(lat + half, 0.5 * np.pi)) - np.sin(np.maximum(lat - half, -0.5 * np.pi))
+    return np.broadcast_to((2.0 * np.pi / width) * band[:, None], (height, width)).copy()
 
 
 def lookup(image: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -74,10 +108,10 @@ def uv_to_direction(u, v):
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def bilinear(flat, w, h, u, v, out, k):
-    """Bilinear RGB of the image ``flat`` ``(H * W, 3)`` at ``(u, v)`` into ``out[k]``: pixel
-    centres at ``(x + 0.5) / W``, wrapping in longitude and clamping in latitude."""
+    """Bilinear RGB of the image ``flat`` ``(H * W, 3)`` at ``(u, v)`` into ``out[k]``: columns
+    at ``u = (x + 0.5) / W`` (wrapping), rows at ``v = y / (H - 1)`` (the poles: clamped)."""
     x = u * w - 0.5
-    y = min(max(v * h - 0.5, 0.0), h - 1.0)
+    y = min(max(v * (h - 1), 0.0), h - 1.0)
     x0 = int(np.floor(x))
     y0 = min(int(np.floor(y)), h - 1)
     fx, fy = x - x0, y - y0

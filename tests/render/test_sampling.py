@@ -8,7 +8,6 @@ import pytest
 
 from usd_brdf.models import get_model
 from usd_brdf.render.bsdf import CosineLobe, GgxLobe, model_bsdf
-from usd_brdf.render.environment import Environment
 from usd_brdf.render.measured import table_bsdf
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.sampling import TableSampler
@@ -120,62 +119,5 @@ def test_table_sampler_density_integrates_to_one(ggx_sampler, silk_sampler):
         assert integral == pytest.approx(1.0, abs=0.02)
 
 
-# --- the environment ----------------------------------------------------------------
-
-
-@pytest.fixture(scope="module")
-def city():
-    from usd_brdf.render.scene import read_latlong
-    from tests.conftest import real_file
-
-    path = real_file("hdri", "city.exr")
-    rotation = np.array([[np.cos(0.4), 0.0, -np.sin(0.4)], [0.0, 1.0, 0.0], [np.sin(0.4), 0.0, np.cos(0.4)]])
-    return Environment(read_latlong(str(path)), rotation)
-
-
-def test_environment_sampling_matches_its_pixel_distribution(city):
-    """Histogram of samples over pixel-aligned lat-long bins against the exact bin probabilities."""
-    from tests.chi2 import _test, sidak
-
-    env = city
-    h, w = env.shape
-    rng = np.random.default_rng(5)
-    n = 1_000_000
-    d, radiance, pdf = env.sample(rng.random(n), rng.random(n))
-    local = d @ env.to_world.T
-    lon = np.arctan2(local[:, 0], local[:, 2])
-    lat = np.arcsin(np.clip(local[:, 1], -1, 1))
-    x = (np.pi - lon) / (2 * np.pi) * w
-    y = (0.5 * np.pi - lat) / np.pi * h
-    bx, by = 64, 32
-    observed, _, _ = np.histogram2d(y, x, bins=(by, bx), range=((0, h), (0, w)))
-    expected = env._p_pixel.reshape(h, w).reshape(by, h // by, bx, w // bx).sum(axis=(1, 3)) * n
-    result = _test(observed, expected, sidak(0.01, N_TESTS))
-    assert result.passed, f"chi2 {result.statistic:.1f} for {result.dof} dof, p = {result.p_value:.2e}"
-    # Lookup finds the sampled pixel again (but for samples on a pixel edge, within rounding).
-    assert np.mean(np.isclose(env.pdf(d), pdf, rtol=1e-9)) > 0.9999
-    assert np.mean(np.all(np.isclose(env.eval(d), radiance), axis=1)) > 0.9999
-
-
-def test_environment_pdf_integrates_to_one_and_favours_the_sun(city):
-    """pdf() at every pixel centre times the pixel's exact solid angle sums to 1; and the
-    sampler makes the estimate of the probe's power nearly noise-free (the sun included)."""
-    h, w = city.shape
-    lat = 0.5 * np.pi - np.pi * (np.arange(h) + 0.5) / h
-    lon = np.pi - 2 * np.pi * (np.arange(w) + 0.5) / w
-    la, lo = np.meshgrid(lat, lon, indexing="ij")
-    local = np.stack([np.cos(la) * np.sin(lo), np.sin(la), np.cos(la) * np.cos(lo)], axis=-1).reshape(-1, 3)
-    edges = np.pi * np.arange(h + 1) / h                          # polar angle of the row edges
-    omega = (2 * np.pi / w) * (np.cos(edges[:-1]) - np.cos(edges[1:]))
-    total = np.sum(city.pdf(local @ city.to_world).reshape(h, w) * omega[:, None])
-    assert total == pytest.approx(1.0, abs=1e-3)
-    rng = np.random.default_rng(2)
-    luma = np.array([0.2126, 0.7152, 0.0722])
-    d, radiance, pdf = city.sample(rng.random(500_000), rng.random(500_000))
-    estimate = (radiance @ luma) / pdf
-    assert estimate.max() / estimate.mean() < 5.0               # bounded: no fireflies from the sun
-    v = rng.normal(size=(500_000, 3))
-    v /= np.linalg.norm(v, axis=1, keepdims=True)
-    uniform = (city.eval(v) @ luma) * 4 * np.pi                 # what uniform sampling would give
-    assert uniform.max() / uniform.mean() > 1000.0
-    assert estimate.std() / estimate.mean() < 0.02 * uniform.std() / uniform.mean()
+# The environment's sampling (chi-squared over its cells, pdf against eval) is tested in
+# tests/render/test_environment.py, with the lat-long convention it shares with Mitsuba 3.

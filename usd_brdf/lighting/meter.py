@@ -9,8 +9,8 @@ meter gives the irradiance per channel, and the probe is then scaled per channel
 
     E(n) = sum over lat-long pixels of L(omega) max(0, n . omega) dOmega,
 
-with dOmega = (2 pi / W)(pi / H) cos(latitude) per pixel (W/m^2 when L is W/(m^2 sr);
-the same units as the probe, per channel).
+with dOmega the pixel's solid angle (:func:`usd_brdf.latlong.solid_angles`; W/m^2 when
+L is W/(m^2 sr); the same units as the probe, per channel).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import numpy as np
 
 from ..color.luminance import LUMA_REC709
 from ..latlong import directions as latlong_directions
+from ..latlong import solid_angles
 from . import LightingError
 UP = (0.0, 1.0, 0.0)                      # UsdLux DomeLight lat-long: +Y is up
 
@@ -29,8 +30,7 @@ def illuminance(probe: np.ndarray, normal=UP) -> np.ndarray:
     dirs = latlong_directions(w, h)
     n = np.asarray(normal, dtype=np.float64)
     n = n / np.linalg.norm(n)
-    lat = 0.5 * np.pi - np.pi * (np.arange(h) + 0.5) / h
-    d_omega = (2.0 * np.pi / w) * (np.pi / h) * np.cos(lat)[:, None]
+    d_omega = solid_angles(w, h)
     weight = np.maximum(dirs @ n, 0.0) * d_omega
     return np.einsum("hw,hwc->c", weight, np.asarray(probe, dtype=np.float64))
 

@@ -1,16 +1,18 @@
 """The lat-long environment of a DomeLight: lookup and importance sampling.
 
 Orientation, pixel layout and bilinear lookup are :mod:`usd_brdf.latlong`'s (UsdLux's
-convention, the OpenEXR lat-long map: +Y the top pole, longitude 0 at +Z, +pi/2 at
-+X); ``to_world`` turns the dome's frame into world space. Radiance is interpolated
-bilinearly between pixel centres (as Mitsuba 3 does); the sampling density is
-piecewise constant per pixel, and both agree on which pixel a direction falls in.
-Sampling draws a pixel with probability proportional to sin(theta) times the largest
-Rec.709 luminance among the pixel and its 8 neighbours (all that bilinear
-interpolation inside it can reach; Walker's alias method, Vose's construction: O(1)
-per sample), then a uniform point in it; the density per steradian (no cosine) is
-``p_pixel W H / (2 pi^2 sin(theta))``. Radiance over density stays bounded, so a
-one-pixel sun in the probe makes no fireflies.
+convention, the OpenEXR lat-long map, with Mitsuba 3's sampling of it: first and last
+rows at the poles, columns at texel centres); ``to_world`` turns the dome's frame into
+world space. Radiance is bilinear between the pixels, so the sphere is cut into the
+``W x (H - 1)`` cells between four neighbouring pixels (``u`` from ``(x + 0.5) / W`` to
+``(x + 1.5) / W``, wrapping; ``v`` from ``y / (H - 1)`` to ``(y + 1) / (H - 1)``), inside
+which radiance mixes only those four. Sampling draws a cell with probability
+proportional to its solid angle times the largest Rec.709 luminance of its four
+corners (Walker's alias method, Vose's construction: O(1) per sample), then a point
+uniform in ``(u, v)`` in it; the density per steradian (no cosine) is
+``p_cell W (H - 1) / (2 pi^2 sin(theta))``, and :meth:`Environment.pdf` finds the same
+cell for a direction. Radiance over density stays within twice the cell's mean
+(the pole cells) of its bound, so a one-pixel sun in the probe makes no fireflies.
 """
 
 from __future__ import annotations
@@ -38,20 +40,23 @@ class Environment:
         object.__setattr__(self, "radiance", rad)
         object.__setattr__(self, "to_world", np.ascontiguousarray(self.to_world, dtype=np.float64))
         h, w, _ = rad.shape
-        sin_theta = np.sin(np.pi * (np.arange(h) + 0.5) / h)
+        rows = max(h - 1, 1)                                      # rows of cells
+        theta = np.pi * np.arange(rows + 1) / rows                # polar angle of the cell edges
+        omega = (2.0 * np.pi / w) * (np.cos(theta[:-1]) - np.cos(theta[1:]))   # sr per cell
         luminance = np.maximum(rad.astype(np.float64) @ LUMA_REC709, 0.0)   # only shapes the density
-        # Bilinear radiance inside a pixel mixes its 3x3 neighbours: weighting each pixel by
+        # Bilinear radiance inside a cell mixes its four corner pixels: weighting the cell by
         # the brightest of them bounds radiance / pdf, so a one-pixel sun makes no fireflies.
-        padded = np.pad(luminance, ((1, 1), (0, 0)), mode="edge")
-        padded = np.concatenate([padded[:, -1:], padded, padded[:, :1]], axis=1)
-        support = np.max(np.stack([padded[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
-                                   for dy in (-1, 0, 1) for dx in (-1, 0, 1)]), axis=0)
-        weight = support * sin_theta[:, None]
+        top = luminance[:rows]
+        bottom = luminance[np.minimum(np.arange(rows) + 1, h - 1)]
+        corners = np.maximum(top, bottom)
+        support = np.maximum(corners, np.roll(corners, -1, axis=1))      # columns x and x + 1 (wrapping)
+        weight = support * omega[:, None]
         if not np.any(weight > 0):
-            weight = np.broadcast_to(sin_theta[:, None], (h, w)).copy()
-        p_pixel = (weight / weight.sum()).ravel()
-        prob, alias = _alias_table(p_pixel)
-        object.__setattr__(self, "_p_pixel", p_pixel)
+            weight = np.broadcast_to(omega[:, None], (rows, w)).copy()
+        p_cell = (weight / weight.sum()).ravel()
+        prob, alias = _alias_table(p_cell)
+        object.__setattr__(self, "_rows", rows)
+        object.__setattr__(self, "_p_cell", p_cell)
         object.__setattr__(self, "_prob", prob)
         object.__setattr__(self, "_alias", alias)
         object.__setattr__(self, "_flat", rad.reshape(-1, 3))
@@ -73,7 +78,7 @@ class Environment:
         n = len(d_world)
         radiance, pdf = np.empty((n, 3)), np.empty(n)
         h, w = self.shape
-        _lookup(self._p_pixel, self._flat, w, h, self.to_world, np.ascontiguousarray(d_world, np.float64),
+        _lookup(self._p_cell, self._flat, w, h, self._rows, self.to_world, np.ascontiguousarray(d_world, np.float64),
                 radiance, pdf)
         return radiance, pdf
 
@@ -83,7 +88,7 @@ class Environment:
         n = len(u1)
         d, radiance, pdf = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
         h, w = self.shape
-        _sample(self._prob, self._alias, self._p_pixel, self._flat, w, h, self.to_world,
+        _sample(self._prob, self._alias, self._p_cell, self._flat, w, h, self._rows, self.to_world,
                 np.ascontiguousarray(u1, np.float64), np.ascontiguousarray(u2, np.float64), d, radiance, pdf)
         return d, radiance, pdf
 
@@ -129,36 +134,38 @@ def _vose(scaled, prob, alias):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _sample(prob, alias, p_pixel, flat, w, h, rot, u1, u2, d_out, rad_out, pdf_out):
-    n_pix = w * h
+def _sample(prob, alias, p_cell, flat, w, h, rows, rot, u1, u2, d_out, rad_out, pdf_out):
+    n_cells = w * rows
     for k in range(len(u1)):
-        x = u1[k] * n_pix
-        i = min(int(x), n_pix - 1)
+        x = u1[k] * n_cells
+        i = min(int(x), n_cells - 1)
         f = x - i
         if f < prob[i]:
-            cell, v = i, f / prob[i]
+            cell, s = i, f / prob[i]
         else:
-            cell, v = alias[i], (f - prob[i]) / (1.0 - prob[i])
+            cell, s = alias[i], (f - prob[i]) / (1.0 - prob[i])
         row, col = cell // w, cell % w
-        u = (col + min(max(v, 0.0), 1.0)) / w
-        vv = (row + u2[k]) / h
-        dx, dy, dz, cl = uv_to_direction(u, vv)
+        u = (col + 0.5 + min(max(s, 0.0), 1.0)) / w
+        if u >= 1.0:
+            u -= 1.0
+        v = (row + u2[k]) / rows
+        dx, dy, dz, cl = uv_to_direction(u, v)
         for a in range(3):
             d_out[k, a] = dx * rot[0, a] + dy * rot[1, a] + dz * rot[2, a]
-        bilinear(flat, w, h, u, vv, rad_out, k)
-        pdf_out[k] = p_pixel[cell] * n_pix / (2.0 * np.pi * np.pi * max(cl, 1e-12))
+        bilinear(flat, w, h, u, v, rad_out, k)
+        pdf_out[k] = p_cell[cell] * n_cells / (2.0 * np.pi * np.pi * max(cl, 1e-12))
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _lookup(p_pixel, flat, w, h, rot, d, rad_out, pdf_out):
-    n_pix = w * h
+def _lookup(p_cell, flat, w, h, rows, rot, d, rad_out, pdf_out):
+    n_cells = w * rows
     for k in range(len(d)):
         x = d[k, 0] * rot[0, 0] + d[k, 1] * rot[0, 1] + d[k, 2] * rot[0, 2]
         y = d[k, 0] * rot[1, 0] + d[k, 1] * rot[1, 1] + d[k, 2] * rot[1, 2]
         z = d[k, 0] * rot[2, 0] + d[k, 1] * rot[2, 1] + d[k, 2] * rot[2, 2]
         u, v, cl = direction_to_uv(x, y, z)
-        col = min(max(int(u * w), 0), w - 1)
-        row = min(max(int(v * h), 0), h - 1)
+        col = int(np.floor(u * w - 0.5)) % w
+        row = min(max(int(v * rows), 0), rows - 1)
         cell = row * w + col
         bilinear(flat, w, h, u, v, rad_out, k)
-        pdf_out[k] = p_pixel[cell] * n_pix / (2.0 * np.pi * np.pi * max(cl, 1e-12))
+        pdf_out[k] = p_cell[cell] * n_cells / (2.0 * np.pi * np.pi * max(cl, 1e-12))
