@@ -222,7 +222,8 @@ def test_publish_force_is_consistent_after_a_kill_at_any_step(capsys, table_file
     argv = ["publish", table_file, "--name", "cotton", "--out", out, "--version", "1", "--force"]
     steps = kill_campaign(tmp_path, argv, check)
     assert steps >= 5
-    assert sorted(p.name for p in root.iterdir()) == ["cotton.usda", "v001"]     # nothing stale
+    assert sorted(p.name for p in root.iterdir()) == ["cotton.usda", "shaders", "tables", "v001"]   # nothing stale
+    assert not [p for p in (root / "tables").iterdir() if p.name.startswith(".")]
 
 
 def test_the_two_rename_fallback_is_undone_on_the_next_run(tmp_path):
@@ -333,9 +334,10 @@ def test_output_folders_and_files_follow_the_umask(capsys, images, table_file, t
         assert run_cli(capsys, "publish", table_file, "--name", "cotton", "--out", tmp_path / "a")[0] == EXIT_OK
     finally:
         os.umask(old)
-    for folder in (tmp_path / "review", tmp_path / "a" / "cotton" / "v001", tmp_path / "a" / "cotton" / "v001" / "tables"):
+    for folder in (tmp_path / "review", tmp_path / "a" / "cotton" / "v001", tmp_path / "a" / "cotton" / "tables"):
         assert folder.stat().st_mode & 0o777 == 0o755, folder
-    for file in (tmp_path / "review" / "report.html", tmp_path / "a" / "cotton" / "v001" / "cotton.usda"):
+    for file in (tmp_path / "review" / "report.html", tmp_path / "a" / "cotton" / "v001" / "cotton.usda",
+                 next((tmp_path / "a" / "cotton" / "tables").iterdir())):
         assert file.stat().st_mode & 0o777 == 0o644, file
 
 

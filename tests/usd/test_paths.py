@@ -14,6 +14,7 @@ from usd_brdf.table.formats import write_table
 from usd_brdf.usd import UsdError, register
 from usd_brdf.usd.paths import escapes
 from usd_brdf.usd.publish import package
+from usd_brdf.usd.store import file_digest
 from tests.conftest import run_cli
 
 run = run_cli
@@ -157,15 +158,17 @@ def test_publish_copies_a_symlinked_table_in_and_never_writes_through_planted_li
     root.mkdir(parents=True)
     os.symlink(tmp_path / "victim.usda", root / "cotton.usda")
     os.symlink(victim_dir, root / "v001")
+    os.symlink(victim_dir, root / "tables")
+    os.symlink(victim_dir, root / "shaders")
     code, _, err = run(capsys, "publish", tmp_path / "linked table.exr", "--name", "cotton", "--out",
                        tmp_path / "assets", "--version", "1", "--force", "--usdz")
     assert code == EXIT_OK, err
     assert (tmp_path / "victim.usda").read_text() == "untouched"
     assert sorted(p.name for p in victim_dir.iterdir()) == ["keep.txt"]
-    assert not (root / "cotton.usda").is_symlink() and not (root / "v001").is_symlink()
-    copied = root / "v001" / "tables" / "linked_table.exr"           # a safe asset-path name
+    assert not any((root / n).is_symlink() for n in ("cotton.usda", "v001", "tables", "shaders"))
+    copied = root / "tables" / f"{file_digest(outside / 'inside.exr')[:16]}.exr"     # named by its content
     assert copied.is_file() and not copied.is_symlink()
     assert copied.read_bytes() == (outside / "inside.exr").read_bytes()
     assert escapes(root / "cotton.usda") == []
     assert run(capsys, "validate", root / "cotton.usda")[0] == EXIT_OK
-    assert run(capsys, "validate", root / "v001" / "cotton.usdz")[0] == EXIT_OK
+    assert run(capsys, "validate", root / "cotton.usdz")[0] == EXIT_OK

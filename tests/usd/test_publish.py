@@ -11,6 +11,7 @@ from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_OK
 from usd_brdf.models import get_model
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import write_table
+from usd_brdf.usd.store import file_digest
 from tests.conftest import REPO, run_cli
 
 
@@ -53,16 +54,18 @@ def _inspect(root_layer):
 def test_publish_two_versions_side_by_side(capsys, tmp_path, table_file):
     code, out, err = run(capsys, "publish", table_file, "--name", "cotton", "--out", tmp_path)
     assert code == EXIT_OK, err
-    code, out, err = run(capsys, "publish", table_file, "--name", "cotton", "--out", tmp_path, "--usdz")
+    code, out, err = run(capsys, "publish", table_file, "--name", "cotton", "--out", tmp_path, "--usdz", "--force")
     assert code == EXIT_OK, err and "version v002" in out
     root = tmp_path / "cotton"
-    assert sorted(p.name for p in root.iterdir()) == ["cotton.usda", "v001", "v002"]
-    assert (root / "v002" / "tables" / "cotton.exr").read_bytes() == table_file.read_bytes()
-    assert (root / "v002" / "cotton.usdz").stat().st_size > 0
+    assert sorted(p.name for p in root.iterdir()) == ["cotton.usda", "cotton.usdz", "shaders", "tables", "v001", "v002"]
+    stored = root / "tables" / f"{file_digest(table_file)[:16]}.exr"
+    assert stored.read_bytes() == table_file.read_bytes()
+    assert sorted(p.name for p in (root / "v002").iterdir()) == [".usd-brdf-output", "cotton.mdl", "cotton.usda",
+                                                                 "cotton_table.usda"]
     fields = _inspect(root / "cotton.usda")
     assert fields[:5] == ["cotton", "component", "v002", "v001,v002", "True"]
     assert fields[5:8] == ["/cotton/PreviewSurface", "/cotton/PreviewSurface", "/cotton/MeasuredBrdf"]
-    assert fields[8] == str(root / "v002" / "tables" / "cotton.exr")
+    assert fields[8] == str(stored)
     assert fields[9] == "analytic"              # tabulated from the cotton_shirt model
 
 
@@ -75,7 +78,8 @@ def test_an_existing_version_is_refused_without_force(capsys, tmp_path, table_fi
     assert (tmp_path / "cotton" / "v001" / "cotton.usda").read_bytes() == before
     code, _, err = run(capsys, "publish", table_file, "--name", "cotton", "--out", tmp_path, "--version", "1", "--force")
     assert code == EXIT_OK, err
-    assert sorted(p.name for p in (tmp_path / "cotton").iterdir()) == ["cotton.usda", "v001"]   # no leftovers
+    assert sorted(p.name for p in (tmp_path / "cotton").iterdir()) == ["cotton.usda", "shaders", "tables", "v001"]
+    assert len(list((tmp_path / "cotton" / "tables").iterdir())) == 3     # the table, its preview, its .mbsdf
 
 
 def test_the_material_carries_the_fit_and_its_error(tmp_path, table_file):

@@ -13,6 +13,7 @@ from usd_brdf.cli import EXIT_OK
 from usd_brdf.models import get_model
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import write_table
+from usd_brdf.usd.store import file_digest
 from tests.conftest import REPO, run_cli
 from tests.usd.test_bind import GEO, SHOT
 
@@ -39,7 +40,7 @@ def state(stage):
         "scale_fallback": Usd.SchemaRegistry().FindAppliedAPIPrimDefinition("MeasuredBrdfAPI")
                               .GetAttributeFallbackValue("inputs:usdBrdf:scale"),
         "measured": str(measured.GetPath()) if measured else None,
-        "measured_id": UsdShade.Shader(measured.GetPrim()).GetIdAttr().Get() if measured else None,
+        "measured_id": UsdShade.Shader(measured.GetPrim()).GetSourceAssetSubIdentifier("usdBrdf") if measured else None,
         "preview_id": UsdShade.Shader(preview.GetPrim()).GetIdAttr().Get() if preview else None,
         "roughness": UsdShade.Shader(preview.GetPrim()).GetInput("roughness").Get() if preview else None,
         "table": mat_prim.GetAttribute("inputs:usdBrdf:table").Get().resolvedPath,
@@ -91,7 +92,9 @@ def test_payload_unload_load_and_version_switching(capsys, tmp_path):
     assert loaded["measured"] == "/Shot/Materials/cotton/MeasuredBrdf" and loaded["measured_id"] == "UsdBrdfMeasured"
     assert loaded["preview_id"] == "UsdPreviewSurface"
     assert loaded["version"] == "v002" and loaded["versions"] == ["v001", "v002"]
-    assert loaded["table"] == str(tmp_path / "assets" / "cotton" / "v002" / "tables" / "cotton.exr")
+    stored = {v: tmp_path / "assets" / "cotton" / "tables" / f"{file_digest(tmp_path / f't{v}' / 'cotton.exr')[:16]}.exr"
+              for v in (1, 2)}                  # each version's table, stored once by content
+    assert loaded["table"] == str(stored[2])
 
     assert not states["unloaded"]["cloth_defined"] and states["unloaded"]["bound"] is None
     assert states["unloaded"]["measured"] == loaded["measured"]          # the material is not in the payload
@@ -99,6 +102,6 @@ def test_payload_unload_load_and_version_switching(capsys, tmp_path):
 
     v1 = states["v001"]
     assert v1["version"] == "v001" and v1["bound"] == "/Shot/Materials/cotton"
-    assert v1["table"] == str(tmp_path / "assets" / "cotton" / "v001" / "tables" / "cotton.exr")
+    assert v1["table"] == str(stored[1])
     assert v1["roughness"] != loaded["roughness"]              # each version carries its own preview fit
     assert states["session_dirty_only"]                        # nothing but the session layer was edited

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 
 import pytest
 
@@ -24,23 +25,38 @@ def asset(tmp_path, capsys):
     return tmp_path / "assets" / "cotton"
 
 
+def _table_path(asset):
+    """The full table's path as the version's payload layer authors it (``../tables/<digest>.exr``)."""
+    return re.search(r"@(\.\./tables/\w+\.exr)@", (asset / "v001" / "cotton_table.usda").read_text()).group(1)
+
+
+def _table_file(asset):
+    return asset / "v001" / _table_path(asset)
+
+
 def _edit_table_path(asset, new_path):
-    layer = asset / "v001" / "cotton.usda"
-    layer.write_text(layer.read_text().replace("@./tables/cotton.exr@", f"@{new_path}@"))
+    layer = asset / "v001" / "cotton_table.usda"
+    layer.write_text(layer.read_text().replace(f"@{_table_path(asset)}@", f"@{new_path}@"))
+
+
+def _notes_only(out):
+    """Nothing but notes (checks this USD build cannot make, such as MDL's Sdr lookup)."""
+    return all(line.startswith("note: ") for line in out.splitlines())
 
 
 def test_a_published_asset_is_clean(capsys, asset):
     for layer in (asset / "cotton.usda", asset / "v001" / "cotton.usda"):
         code, out, err = run(capsys, "validate", layer)
         assert code == EXIT_OK, out
-        assert out == "" and "0 error(s), 0 warning(s)" in err
+        assert _notes_only(out) and "0 error(s), 0 warning(s)" in err
 
 
 def test_a_missing_table_is_an_error(capsys, asset):
-    os.remove(asset / "v001" / "tables" / "cotton.exr")
+    authored = _table_path(asset)
+    os.remove(_table_file(asset))
     code, out, _ = run(capsys, "validate", asset / "cotton.usda")
     assert code == ExitCode.FAIL
-    assert "error: /cotton: table-resolves: @./tables/cotton.exr@ does not resolve to a file" in out
+    assert f"error: /cotton: table-resolves: @{authored}@ does not resolve to a file" in out
 
 
 @pytest.mark.parametrize("path", ["../../../etc/passwd", "/etc/passwd", "file:///etc/passwd"])
@@ -52,14 +68,15 @@ def test_paths_that_escape_the_asset_are_errors(capsys, asset, path):
 
 def test_a_symlink_pointing_outside_is_an_error(capsys, asset, tmp_path):
     outside = tmp_path / "elsewhere.exr"
-    os.replace(asset / "v001" / "tables" / "cotton.exr", outside)
-    os.symlink(outside, asset / "v001" / "tables" / "cotton.exr")
+    table = _table_file(asset)
+    os.replace(table, outside)
+    os.symlink(outside, table)
     code, out, _ = run(capsys, "validate", asset / "cotton.usda")
     assert code == ExitCode.FAIL and "asset-inside-root" in out and str(outside) in out     # found before composing
 
 
 def test_a_corrupt_table_and_a_missing_api(capsys, asset):
-    (asset / "v001" / "tables" / "cotton.exr").write_bytes(b"not an exr")
+    _table_file(asset).write_bytes(b"not an exr")
     code, out, _ = run(capsys, "validate", asset / "cotton.usda")
     assert code == ExitCode.FAIL and "table-header" in out
     layer = asset / "v001" / "cotton.usda"
@@ -81,5 +98,5 @@ def test_the_usdz_package_passes_the_usdz_validators_and_the_table_rules(capsys,
 
     names = {v.GetMetadata().name for v in UsdValidation.ValidationRegistry().GetOrLoadAllValidators()}
     assert {"usdUtilsValidators:UsdzPackageValidator", "usdUtilsValidators:PackageEncapsulationValidator"} <= names
-    code, out, err = run(capsys, "validate", tmp_path / "assets" / "cotton" / "v001" / "cotton.usdz")
-    assert code == EXIT_OK and out == "", out
+    code, out, err = run(capsys, "validate", tmp_path / "assets" / "cotton" / "cotton.usdz")
+    assert code == EXIT_OK and out == "", out         # no note either: the usdz leaves the mdl context out

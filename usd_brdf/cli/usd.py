@@ -23,7 +23,7 @@ def cmd_bind(args: argparse.Namespace) -> int:
     from ..usd.bind import bind_file
 
     print(bind_file(args.shot, args.material, args.prim, args.out, strength=args.strength,
-                    purpose=args.purpose).summary())
+                    purpose=args.purpose, tint=args.tint, scale=args.scale).summary())
     return ExitCode.OK
 
 
@@ -44,6 +44,17 @@ def cmd_env(args: argparse.Namespace) -> int:
     return ExitCode.OK
 
 
+def _rgb(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"expected R,G,B (three numbers), found {text!r}")
+    return values
+
+
 def add(sub) -> None:
     from ..usd.bind import PURPOSES, STRENGTHS
 
@@ -52,8 +63,10 @@ def add(sub) -> None:
     p.add_argument("--name", required=True, help="the asset (and Material prim) name, a USD identifier")
     p.add_argument("--out", required=True, help="the folder the asset folder NAME/ is created in")
     p.add_argument("--version", type=int, help="version number (default: the next one)")
-    p.add_argument("--usdz", action="store_true", help="also package the version as NAME.usdz")
-    p.add_argument("--force", action="store_true", help="replace an existing version")
+    p.add_argument("--usdz", action="store_true",
+                   help="also package the asset (the root layer, every version, each table once) as NAME/NAME.usdz")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing --version; publish input identical to the newest version anyway")
     p.set_defaults(func=cmd_publish)
 
     b = sub.add_parser("bind", help="bind a published material to shot prims in a new override layer")
@@ -64,10 +77,14 @@ def add(sub) -> None:
     b.add_argument("--strength", choices=STRENGTHS, default="weakerThanDescendants")
     b.add_argument("--purpose", choices=PURPOSES, default=None,
                    help="bind for this purpose only: full (final renders) or preview (default: all purposes)")
+    b.add_argument("--tint", type=_rgb, metavar="R,G,B",
+                   help="override the Material's tint (each >= 0): the measured shader, the OpenPBR graph and the "
+                        "UsdPreviewSurface fallback (recomputed) all follow it")
+    b.add_argument("--scale", type=float, help="override the Material's scale (>= 0), in every render context")
     b.set_defaults(func=cmd_bind)
 
-    v = sub.add_parser("validate", help="UsdValidation plus the measured-material rules; exit 0 clean, "
-                                        "10 warnings, 11 errors, 3 unreadable")
+    v = sub.add_parser("validate", help="UsdValidation plus the measured-material rules; exit 0 clean (notes: checks "
+                                        "this USD build cannot make), 10 warnings, 11 errors, 3 unreadable")
     v.add_argument("file", help="a USD layer: a material asset, a shot, an override")
     v.set_defaults(func=cmd_validate)
 

@@ -188,9 +188,10 @@ def preview_table(table):
 
 def version_files(name: str, table, fit, stored: dict[str, _Stored], openpbr=None) -> dict[str, bytes]:
     """Every file of a version folder, by name: the version layer, its table payload,
-    the OpenPBR fit's ``.mtlx`` (with ``openpbr``, :mod:`usd_brdf.usd.mtlx`) and, for an
-    isotropic table, the MDL module."""
-    from .mdl import mdl_identifier, module_text
+    the OpenPBR fit's ``.mtlx`` (with ``openpbr``, :mod:`usd_brdf.usd.mtlx`) and the MDL
+    module: for an isotropic table, ``df::measured_bsdf`` on its ``.mbsdf``; for an
+    anisotropic one (with ``openpbr``), MaterialX's MDL of the OpenPBR graph."""
+    from .mdl import MEASURED_PARAMETERS, materialx_module, mdl_identifier, module_text
     from .mtlx import mtlx_text
 
     files = {f"{name}_table.usda": payload_layer_text(name, stored["table"].asset_path()).encode()}
@@ -200,9 +201,14 @@ def version_files(name: str, table, fit, stored: dict[str, _Stored], openpbr=Non
         module = f"{material}.mdl"
         files[module] = module_text(material, stored["mbsdf"].asset_path(),
                                     f"the measured table {stored['table'].name}").encode()
-        mdl = (f"./{module}", material)
+        mdl = (f"./{module}", material, MEASURED_PARAMETERS)
     if openpbr is not None:
         files[f"{name}.mtlx"] = mtlx_text(name, openpbr.surface).encode()
+        if mdl is None:         # anisotropic: the OpenPBR graph's MDL, from MaterialX's generator
+            text, material, params = materialx_module(files[f"{name}.mtlx"].decode(), name,
+                                                      f"the OpenPBR fit of the measured table {stored['table'].name}")
+            files[f"{name}.mdl"] = text.encode()
+            mdl = (f"./{name}.mdl", material, params)
     text = version_layer_text(name, stored["table"].asset_path(), table, fit,
                               preview_asset=stored["preview"].asset_path(), payload=f"./{name}_table.usda", mdl=mdl,
                               openpbr=openpbr)
@@ -282,9 +288,10 @@ def payload_layer_text(name: str, table_asset: str) -> str:
 
 
 def version_layer_text(name: str, table_asset: str, table, fit, preview_asset: str | None = None,
-                       payload: str | None = None, mdl: tuple[str, str] | None = None, openpbr=None) -> str:
+                       payload: str | None = None, mdl: tuple | None = None, openpbr=None) -> str:
     """The version layer: the Material with MeasuredBrdfAPI, the measured shader, the preview
-    fallback and, with ``mdl`` = (module path, material name), the MDL surface.
+    fallback and, with ``mdl`` = (module path, material name, its parameters by Material
+    input), the MDL surface.
 
     With ``payload`` (the payload layer's path), the interface's table is left to the payload
     and the measured shader's own ``inputs:table`` holds ``preview_asset``; without, the
@@ -342,16 +349,18 @@ def version_layer_text(name: str, table_asset: str, table, fit, preview_asset: s
     return stage.GetRootLayer().ExportToString()
 
 
-def _mdl_surface(material, interface, module: str, subidentifier: str) -> None:
+def _mdl_surface(material, interface, module: str, subidentifier: str, parameters: dict[str, str]) -> None:
     """The ``mdl`` render context: an MDL source-asset shader (Omniverse's convention) whose
-    tint and scale connect to the Material's interface."""
+    ``parameters`` (module parameter by Material input: tint, scale, tangent rotation)
+    connect to the Material's interface."""
     from pxr import Sdf, UsdShade
 
     shader = UsdShade.Shader.Define(material.GetPrim().GetStage(), material.GetPath().AppendChild("MdlSurface"))
     shader.SetSourceAsset(Sdf.AssetPath(module), "mdl")
     shader.SetSourceAssetSubIdentifier(subidentifier, "mdl")
-    shader.CreateInput("tint", Sdf.ValueTypeNames.Color3f).ConnectToSource(interface["usdBrdf:tint"])
-    shader.CreateInput("scale", Sdf.ValueTypeNames.Float).ConnectToSource(interface["usdBrdf:scale"])
+    for usd_input, parameter in parameters.items():
+        source = interface[usd_input]
+        shader.CreateInput(parameter, source.GetTypeName()).ConnectToSource(source)
     material.CreateSurfaceOutput("mdl").ConnectToSource(shader.CreateOutput("out", Sdf.ValueTypeNames.Token))
 
 

@@ -192,8 +192,8 @@ def _usd_validation(stage, UsdValidation) -> list[Finding]:
 _SDR_PLUGINS = {
     "mdl": ("sourceType 'mdl'", "this USD build has no Sdr parser for MDL (usd-core ships none; Omniverse's "
             "has one): the module is checked by the mdl-module rule instead"),
-    "mtlx": ("shaderId 'ND_", "this USD build has no MaterialX Sdr plugin (usd-core ships none): the node is "
-             "checked against MaterialX's own library where the materialx package is installed"),
+    "mtlx": ("shaderId 'ND_", "this USD build has no MaterialX Sdr plugin (usd-core ships none); publish "
+             "validates the graph's .mtlx with MaterialX"),
 }
 
 
