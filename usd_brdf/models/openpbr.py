@@ -139,8 +139,22 @@ class Geometry:
                         np.sum(wi * wo, axis=1), ltc_w)
 
 
-def openpbr_f(g: Geometry, s: OpenPbrSurface) -> np.ndarray:
-    """``f(wi, wo)`` (N, 3), 1/sr, no cosine, of ``s`` on the pairs of ``g`` (all upper hemisphere)."""
+def openpbr_f(g: Geometry, s: OpenPbrSurface, cache: dict | None = None) -> np.ndarray:
+    """``f(wi, wo)`` (N, 3), 1/sr, no cosine, of ``s`` on the pairs of ``g`` (all upper hemisphere).
+
+    ``cache`` (a dict kept by the caller for one ``g``) memoises each lobe's colour-free
+    terms by its own parameters, so a fit's finite differences in one parameter recompute
+    only the lobe it changes."""
+    def lobe(key, fn, *args):
+        if cache is None:
+            return fn(g, *args)
+        k = (key,) + args
+        if k not in cache:
+            if len(cache) > 64:
+                cache.clear()
+            cache[k] = fn(g, *args)
+        return cache[k]
+
     spec_r = s.specular_roughness
     eta = s.specular_ior
     if s.coat_weight > 0.0:
@@ -151,16 +165,17 @@ def openpbr_f(g: Geometry, s: OpenPbrSurface) -> np.ndarray:
         eta = eta + s.coat_weight * (ratio - eta)
     eta = modulated_ior(eta, s.specular_weight)
     ax, ay = openpbr_anisotropy(spec_r, s.specular_roughness_anisotropy)
-    f_spec, e_spec = dielectric_reflection(g, ax, ay, s.specular_rotation, eta)
-    diffuse = s.base_weight * eon_diffuse(g, s.base_diffuse_roughness, np.maximum(s.base_color, 0.0)) / np.pi
+    f_spec, e_spec = lobe("specular", dielectric_reflection, ax, ay, s.specular_rotation, eta)
+    diffuse = s.base_weight * eon_combine(lobe("diffuse", eon_terms, s.base_diffuse_roughness),
+                                          np.maximum(s.base_color, 0.0)) / np.pi
     f = f_spec[:, None] * np.maximum(s.specular_color, 0.0)[None, :] + (1.0 - e_spec)[:, None] * diffuse
     if s.coat_weight > 0.0:
         cx, cy = openpbr_anisotropy(s.coat_roughness, s.coat_roughness_anisotropy)
-        f_coat, e_coat = dielectric_reflection(g, cx, cy, s.coat_rotation, s.coat_ior)
+        f_coat, e_coat = lobe("coat", dielectric_reflection, cx, cy, s.coat_rotation, s.coat_ior)
         under = coat_attenuation(s)[None, :] * (1.0 - s.coat_weight * e_coat)[:, None]
         f = s.coat_weight * f_coat[:, None] + under * f
     if s.fuzz_weight > 0.0:
-        f_fuzz, e_fuzz = zeltner_sheen(g, s.fuzz_roughness)
+        f_fuzz, e_fuzz = lobe("fuzz", zeltner_sheen, s.fuzz_roughness)
         f = s.fuzz_weight * f_fuzz[:, None] * s.fuzz_color[None, :] + (1.0 - s.fuzz_weight * e_fuzz)[:, None] * f
     return f
 
@@ -269,15 +284,25 @@ def fujii_dir_albedo(cos_theta: np.ndarray, roughness: float) -> np.ndarray:
 
 def eon_diffuse(g: Geometry, roughness: float, color: np.ndarray) -> np.ndarray:
     """``mx_oren_nayar_compensated_diffuse`` (N, 3): the EON reflectance times pi (divide by pi for f)."""
+    return eon_combine(eon_terms(g, roughness), color)
+
+
+def eon_terms(g: Geometry, roughness: float):
+    """The colour-free parts of EON: the single-scattering lobe per unit albedo, the
+    multiple-scattering shape and the average albedo ``E_avg``."""
     s = g.l_v - g.n_l * g.n_v
     stinv = np.where(s > 0.0, s / np.maximum(g.n_l, g.n_v), s)
     a = 1.0 / (1.0 + FUJII_1 * roughness)
-    single = color[None, :] * (a * (1.0 + roughness * stinv))[:, None]
     e_v, e_l = fujii_dir_albedo(g.n_v, roughness), fujii_dir_albedo(g.n_l, roughness)
     e_avg = a * (1.0 + FUJII_2 * roughness)
-    multi_color = color**2 * e_avg / (1.0 - color * max(0.0, 1.0 - e_avg))
     shape = np.maximum(EPS, 1.0 - e_v) * np.maximum(EPS, 1.0 - e_l) / max(EPS, 1.0 - e_avg)
-    return single + multi_color[None, :] * shape[:, None]
+    return a * (1.0 + roughness * stinv), shape, e_avg
+
+
+def eon_combine(terms, color: np.ndarray) -> np.ndarray:
+    single, shape, e_avg = terms
+    multi_color = color**2 * e_avg / (1.0 - color * max(0.0, 1.0 - e_avg))
+    return color[None, :] * single[:, None] + multi_color[None, :] * shape[:, None]
 
 
 def zeltner_albedo(n_v: np.ndarray, roughness: float) -> np.ndarray:

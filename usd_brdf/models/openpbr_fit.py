@@ -110,8 +110,10 @@ class _Objective:
     scale: float
 
     def residual(self, layout):
+        cache: dict = {}
+
         def residual(p):
-            return ((openpbr_f(self.geometry, surface_of(p, layout)) - self.target) / self.scale).ravel()
+            return ((openpbr_f(self.geometry, surface_of(p, layout), cache) - self.target) / self.scale).ravel()
         return residual
 
     def error(self, p, layout) -> float:
