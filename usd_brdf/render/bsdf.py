@@ -157,12 +157,13 @@ def textured_preview_bsdf(surface: PreviewSurface, mean_diffuse: np.ndarray) -> 
     the lobe weights use the texture's mean colour."""
     from ..models.preview import _preview_f
 
-    sampling = preview_bsdf(PreviewSurface(mean_diffuse, surface.specular_color, surface.roughness))
+    f0, f90, rough = surface.specular_color, surface.specular_90, surface.roughness
+    sampling = preview_bsdf(PreviewSurface(mean_diffuse, f0, rough, specular_90=f90))
     zero = np.zeros(3)
 
     def f(wi, wo, diffuse):
-        spec = _preview_f(wi, wo, zero, surface.specular_color, surface.roughness)     # F D G / (4 cos cos)
-        white = _preview_f(wi, wo, np.ones(3), surface.specular_color, surface.roughness) - spec   # (1 - F) / pi
+        spec = _preview_f(wi, wo, zero, f0, rough, f90)                     # F D G / (4 cos cos)
+        white = _preview_f(wi, wo, np.ones(3), f0, rough, f90) - spec     # (1 - F) / pi
         return diffuse * white + spec
 
     return Bsdf(f, sampling.lobes, "UsdPreviewSurface (textured)")

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..color.names import LINEAR_REC709
 from ..errors import SceneError, TableError
-from ..models.preview import PreviewSurface
+from ..models.preview import PreviewSurface, from_inputs
 from ..table.formats import read_table
 from ..usd.material import measured_inputs
 from ..usd.mtlx import read_openpbr
@@ -80,7 +80,8 @@ class ColorConverter:
     def preview(self, surface: PreviewSurface) -> PreviewSurface:
         """A preview surface whose colours are in the working space (USD colours: linear Rec.709)."""
         return PreviewSurface(self.rgb(surface.diffuse_color, LINEAR_REC709),
-                              np.clip(self.rgb(surface.specular_color, LINEAR_REC709), 0.0, 1.0), surface.roughness)
+                              np.clip(self.rgb(surface.specular_color, LINEAR_REC709), 0.0, 1.0), surface.roughness,
+                              specular_90=np.clip(self.rgb(surface.specular_90, LINEAR_REC709), 0.0, 1.0))
 
 
 class MaterialLoader:
@@ -177,8 +178,9 @@ def read_resolved_table(resolved: str):
 
 
 def preview_surface(material) -> tuple[PreviewSurface, tuple[float, float, float], Texture | None] | None:
-    """The Material's universal UsdPreviewSurface as a :class:`PreviewSurface` (metallic
-    workflow converted; colours linear Rec.709), its emissiveColor (W/(m^2 sr)) and the
+    """The Material's universal UsdPreviewSurface as a :class:`PreviewSurface` (``d, F0, F90``
+    by workflow as the spec's glslfx computes them, :func:`usd_brdf.models.preview.from_inputs`;
+    colours linear Rec.709), its emissiveColor (W/(m^2 sr)) and the
     UsdUVTexture driving diffuseColor (or None); None when the universal surface is not a
     UsdPreviewSurface."""
     from pxr import UsdShade
@@ -191,24 +193,17 @@ def preview_surface(material) -> tuple[PreviewSurface, tuple[float, float, float
     def value(name, fallback):
         return input_value(shader.GetInput(name), fallback)
 
-    diffuse = np.asarray(value("diffuseColor", (0.18, 0.18, 0.18)), dtype=np.float64)
-    roughness = float(value("roughness", 0.5))
     metallic_workflow = not int(value("useSpecularWorkflow", 0))
-    if metallic_workflow:
-        metallic = float(value("metallic", 0.0))
-        ior = float(value("ior", 1.5))
-        r0 = ((1.0 - ior) / (1.0 + ior)) ** 2
-        specular = (1.0 - metallic) * r0 + metallic * diffuse
-        diffuse = diffuse * (1.0 - metallic)
-    else:
-        specular = np.asarray(value("specularColor", (0.0, 0.0, 0.0)), dtype=np.float64)
+    surface = from_inputs(value("diffuseColor", (0.18, 0.18, 0.18)), float(value("roughness", 0.5)),
+                          0 if metallic_workflow else 1, value("specularColor", (0.0, 0.0, 0.0)),
+                          float(value("metallic", 0.0)), float(value("ior", 1.5)))
     emission = tuple(float(c) for c in value("emissiveColor", (0.0, 0.0, 0.0)))
     texture = uv_texture(shader.GetInput("diffuseColor"))
     if texture is not None and metallic_workflow:
         keep = 1.0 - float(value("metallic", 0.0))
         texture = replace(texture, scale=tuple(np.asarray(texture.scale) * keep),
                           bias=tuple(np.asarray(texture.bias) * keep))
-    return PreviewSurface(diffuse_color=diffuse, specular_color=specular, roughness=roughness), emission, texture
+    return surface, emission, texture
 
 
 def uv_texture(shader_input) -> Texture | None:

@@ -11,6 +11,13 @@ is an ``over`` in the new layer, and an ``out`` that is any layer the shot or a 
 composes is refused before anything is written. Prims inside a payload are found by opening the shot
 with payloads loaded; the bindings are authored whether the payload is loaded or not.
 Asset paths in the override are relative to it.
+
+A ``tint`` (RGB) and ``scale`` override reaches every render context from the same layer:
+they are authored on the bound Material's interface (``inputs:usdBrdf:tint``,
+``inputs:usdBrdf:scale``), which the measured shader and the OpenPBR graph read by
+connection, and the universal UsdPreviewSurface's values are recomputed for them
+(:func:`usd_brdf.usd.fallback.override_values`) and authored over its shader, since no
+importer follows a tint it does not know.
 """
 
 from __future__ import annotations
@@ -18,6 +25,8 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
+
+import math
 
 from ..atomic import write_bytes_atomic
 from . import UsdError, open_stage, register, set_stage_metrics
@@ -42,29 +51,35 @@ class Bound:
 
 
 def bind_file(shot: str | os.PathLike, material: str | os.PathLike, prims: list[str], out: str | os.PathLike,
-              strength: str = "weakerThanDescendants", purpose: str | None = None) -> Bound:
+              strength: str = "weakerThanDescendants", purpose: str | None = None,
+              tint: tuple[float, float, float] | None = None, scale: float | None = None) -> Bound:
     """:func:`bind`, as a stage result."""
-    return Bound(bind(shot, material, prims, out, strength, purpose), Path(material), tuple(prims))
+    return Bound(bind(shot, material, prims, out, strength, purpose, tint, scale), Path(material), tuple(prims))
 
 
 def bind(shot: str | os.PathLike, material: str | os.PathLike, prims: list[str], out: str | os.PathLike,
-         strength: str = "weakerThanDescendants", purpose: str | None = None) -> Path:
+         strength: str = "weakerThanDescendants", purpose: str | None = None,
+         tint: tuple[float, float, float] | None = None, scale: float | None = None) -> Path:
     """Write the override layer ``out`` binding ``material``'s asset to ``prims`` of ``shot``.
 
     ``purpose`` None binds for all purposes; "full" or "preview" binds for that one.
+    ``tint`` (linear RGB in the table's colour space, each >= 0) and ``scale`` (>= 0), when
+    given, override the Material's own in every render context (module docstring).
     """
-    return bind_all(shot, [(material, prims)], out, strength, purpose)
+    return bind_all(shot, [(material, prims)], out, strength, purpose, tint, scale)
 
 
 def bind_all(shot: str | os.PathLike, bindings: list[tuple[str | os.PathLike, list[str]]], out: str | os.PathLike,
-             strength: str = "weakerThanDescendants", purpose: str | None = None) -> Path:
+             strength: str = "weakerThanDescendants", purpose: str | None = None,
+             tint: tuple[float, float, float] | None = None, scale: float | None = None) -> Path:
     """One override layer ``out`` binding each ``(material, prims)`` pair: the shot is composed
     once; each material asset's root layer is read with Sdf (never composed) and checked to
-    be self-contained."""
+    be self-contained. ``tint`` and ``scale`` apply to every bound material."""
     register()
     from pxr import Sdf, UsdGeom
 
     shot, out = Path(shot), Path(out)
+    _check_look(tint, scale)
     if strength not in STRENGTHS:
         raise UsdError(f"--strength: expected one of {STRENGTHS}, found {strength!r}")
     if purpose is not None and purpose not in PURPOSES:
@@ -100,11 +115,58 @@ def bind_all(shot: str | os.PathLike, bindings: list[tuple[str | os.PathLike, li
         mat_spec = Sdf.CreatePrimInLayer(layer, mat_path)
         mat_spec.specifier, mat_spec.typeName = Sdf.SpecifierDef, "Material"
         mat_spec.referenceList.Prepend(Sdf.Reference(_relative(material, out)))
+        if tint is not None or scale is not None:
+            _author_look(layer, mat_spec, material, tint, scale)
         for path in prims:
             _author_binding(Sdf.CreatePrimInLayer(layer, path), rel_name, mat_path, strength)
     _refuse_stack_layers(out, shot_stage, [material for material, _ in bindings])
     write_bytes_atomic(out, layer.ExportToString().encode())
     return out
+
+
+def _check_look(tint, scale) -> None:
+    if tint is not None and (len(tint) != 3 or not all(math.isfinite(c) and c >= 0.0 for c in tint)):
+        raise UsdError(f"--tint: expected three finite values >= 0 (R,G,B), found {tuple(tint)}")
+    if scale is not None and not (math.isfinite(scale) and scale >= 0.0):
+        raise UsdError(f"--scale: expected a finite value >= 0, found {scale}")
+
+
+def _author_look(layer, mat_spec, material: Path, tint, scale) -> None:
+    """The tint and scale on the Material's interface, and the universal UsdPreviewSurface's
+    values recomputed for them, as opinions in ``layer`` (the asset itself is composed alone
+    to read them). The asset's fallback was fitted at its own tint and scale (1 and 1 from
+    publish), so it is multiplied by the ratio of the new tint x scale to the asset's."""
+    import numpy as np
+    from pxr import Gf, Sdf, Usd, UsdShade
+
+    from .fallback import author_override, override_values
+
+    stage = Usd.Stage.Open(str(material), Usd.Stage.LoadNone)
+    asset = UsdShade.Material(stage.GetDefaultPrim())
+
+    def authored(name, fallback):
+        value = asset.GetInput(name).Get() if asset.GetInput(name) else None
+        return fallback if value is None else value
+
+    old_tint = np.asarray(authored("usdBrdf:tint", (1.0, 1.0, 1.0)), dtype=np.float64)
+    old_scale = float(authored("usdBrdf:scale", 1.0))
+    new_tint = np.asarray(tint if tint is not None else old_tint, dtype=np.float64)
+    new_scale = float(scale if scale is not None else old_scale)
+    if tint is not None:
+        attr = Sdf.AttributeSpec(mat_spec, "inputs:usdBrdf:tint", Sdf.ValueTypeNames.Color3f)
+        attr.default = Gf.Vec3f(*map(float, new_tint))
+    if scale is not None:
+        Sdf.AttributeSpec(mat_spec, "inputs:usdBrdf:scale", Sdf.ValueTypeNames.Float).default = new_scale
+    source = asset.ComputeSurfaceSource("")[0]
+    if not source or UsdShade.Shader(source.GetPrim()).GetIdAttr().Get() != "UsdPreviewSurface":
+        return                                  # no universal fallback to recompute
+    old = old_tint * old_scale
+    if np.any(old <= 0.0):
+        raise UsdError(f"{material}: its own tint x scale is {tuple(old)}; the fallback cannot be recomputed "
+                       f"from a zero")
+    shader_path = source.GetPath().MakeRelativePath(asset.GetPath())
+    shader_spec = Sdf.CreatePrimInLayer(layer, mat_spec.path.AppendPath(shader_path))
+    author_override(shader_spec, override_values(UsdShade.Shader(source.GetPrim()), new_tint * new_scale / old))
 
 
 def _refuse_stack_layers(out: Path, shot_stage, materials: list) -> None:
