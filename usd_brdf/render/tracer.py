@@ -348,7 +348,9 @@ class Tracer:
         w = np.where((target > 0.0) & (denom > 0.0), target / np.maximum(denom, 1e-300), 0.0).reshape(2 * m, n)
         cdf = np.cumsum(w, axis=0)
         total = cdf[-1]
-        pick = np.minimum(np.argmax(cdf > (u[:, rng.RIS_SELECT] * total)[None, :], axis=0), 2 * m - 1)
+        above = cdf > (u[:, rng.RIS_SELECT] * total)[None, :]
+        last = 2 * m - 1 - np.argmax(w[::-1] > 0.0, axis=0)        # when rounding leaves no cdf above u * total
+        pick = np.where(above.any(axis=0), np.argmax(above, axis=0), last)
         chosen = pick * n + np.arange(n)
         has = np.nonzero(total > 0.0)[0]
         out = np.zeros((n, 3))
