@@ -179,3 +179,17 @@ def mitsuba_scene(probe: str | os.PathLike, width: int, height: int, spp: int, m
         "sphere": sphere,
         "ground": ground,
     })
+
+
+def sky_fraction(tracer, width: int, height: int, samples: int = 16) -> np.ndarray:
+    """The fraction (H, W) of each pixel's area (a stratified ``samples`` x ``samples`` grid of
+    primary rays through it) that sees no geometry: 1 where the renders show the probe
+    directly, which is where the lat-long lookup, not the BSDFs, sets the pixel."""
+    g = (np.arange(samples) + 0.5) / samples
+    sx, sy = np.meshgrid(g, g)
+    pixels = np.arange(width * height)
+    px = (pixels % width)[:, None] + sx.ravel()[None, :]
+    py = (pixels // width)[:, None] + sy.ravel()[None, :]
+    o, d, _ = tracer.scene.camera.rays(px.ravel(), py.ravel(), width, height)
+    _, prim, _, _ = tracer._intersect(o, d)
+    return (prim < 0).reshape(height, width, -1).mean(axis=2)
