@@ -6,8 +6,14 @@ numpy < 2, which the project's venv does not share)::
     .venv-blender/bin/python tools/blender_render.py SHOT.usda --out blender.exr --res 96 96 --spp 16
 
 Blender's USD importer reads the stage as any studio user's Blender would: meshes, the
-camera, the first DomeLight as the World's background, and each Material's universal
-UsdPreviewSurface as a Principled BSDF (``import_usd_preview``). Cycles renders on the CPU,
+camera, the first DomeLight as the World's background (oriented as UsdLux and Hydra
+Storm read a lat-long texture for this Y-up shot: the background pixels agree with
+``usd-brdf render``'s), and each Material's universal UsdPreviewSurface as a Principled
+BSDF (``import_usd_preview``). Meshes with no Material get the 0.18 grey diffuse that
+``usd-brdf render`` gives them. ``--distribution GGX`` swaps the Principled BSDF's
+default Multiscatter GGX for the single-scattering GGX lobe the UsdPreviewSurface spec
+defines (Blender's multiscatter adds the energy of inter-reflections between microfacets,
+about 7% on the published silk). Cycles renders on the CPU,
 no denoising, a 1-pixel box filter and the path length given, like ``usd-brdf render``.
 The EXR holds Blender's scene-linear radiance, which with Blender's default colour
 management is Linear Rec.709 (the ``Linear Rec.709`` space of its OCIO config); the view
@@ -32,9 +38,9 @@ def main(argv=None) -> int:
     p.add_argument("--max-depth", type=int, default=8)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=0, help="CPU threads (0: all)")
-    p.add_argument("--dome-rotation", nargs=9, type=float, default=None, metavar="M",
-                   help="the DomeLight's local-to-world rotation (USD row vectors, row-major), read by the "
-                        "caller; the World's mapping is set from it in UsdLux's orientation")
+    p.add_argument("--distribution", choices=("importer", "GGX"), default="importer",
+                   help="the Principled BSDF's microfacet distribution: as the importer leaves it (Blender's "
+                        "default, Multiscatter GGX) or GGX, the single-scattering lobe UsdPreviewSurface specifies")
     args = p.parse_args(argv)
 
     import bpy
@@ -55,8 +61,11 @@ def main(argv=None) -> int:
         return 3
     scene.camera = cameras[0]
     _default_surfaces(bpy, scene)
-    if args.dome_rotation is not None:
-        _orient_world(scene, args.dome_rotation)
+    if args.distribution != "importer":
+        for mat in bpy.data.materials:
+            for node in (mat.node_tree.nodes if mat.use_nodes and mat.node_tree else ()):
+                if node.type == "BSDF_PRINCIPLED":
+                    node.distribution = args.distribution
     _settings(scene, args)
     bpy.ops.render.render(write_still=True)
     print(json.dumps({"out": args.out, "camera": cameras[0].name, "materials": _materials(bpy),
@@ -79,6 +88,9 @@ def _settings(scene, args) -> None:
     cycles.sample_clamp_indirect = 0.0      # no firefly clamp: an unbiased estimate, like usd-brdf render
     cycles.caustics_reflective = True
     cycles.blur_glossy = 0.0
+    if scene.world is not None:
+        scene.world.cycles.sampling_method = "MANUAL"
+        scene.world.cycles.sample_map_resolution = 512   # the dome's importance map: sampling only, not the look
     cycles.pixel_filter_type = "BOX"
     cycles.filter_width = 1.0
     scene.render.resolution_x, scene.render.resolution_y = args.res
@@ -112,30 +124,6 @@ def _default_surfaces(bpy, scene) -> None:
                 out = nodes.new("ShaderNodeOutputMaterial")
                 grey.node_tree.links.new(diffuse.outputs["BSDF"], out.inputs["Surface"])
             obj.data.materials.append(grey)
-
-
-def _orient_world(scene, rotation) -> None:
-    """Point the World's lat-long lookup the way UsdLux (and Hydra Storm) read a DomeLight
-    texture: pole +Y, -Z at u = 0, +X at u = 1/4, in the dome's frame ``rotation``.
-
-    Blender 4.5's importer turns a Y-up stage's dome a quarter turn about the pole from
-    that (its own note says it matches usdview for some Y-up scenes only), so the Mapping
-    node's rotation is replaced. Blender's equirectangular lookup has -X at u = 0 and +Y
-    at u = 1/4 (Z up); the Y-up stage's axes are Blender's (x, -z, y).
-    """
-    from mathutils import Matrix
-
-    r_usd = Matrix([rotation[0:3], rotation[3:6], rotation[6:9]]).transposed()   # column vectors
-    c = Matrix(((1, 0, 0), (0, 0, -1), (0, 1, 0)))                             # USD Y-up -> Blender Z-up
-    quarter = Matrix.Rotation(1.5707963267948966, 3, "Z")
-    m = quarter @ c @ r_usd.transposed() @ c.transposed()
-    mapping = [n for n in scene.world.node_tree.nodes if n.type == "MAPPING"]
-    if not mapping:
-        raise SystemExit("blender_render: the imported World has no Mapping node to orient")
-    mapping[0].vector_type = "POINT"
-    mapping[0].inputs["Location"].default_value = (0.0, 0.0, 0.0)
-    mapping[0].inputs["Scale"].default_value = (1.0, 1.0, 1.0)
-    mapping[0].inputs["Rotation"].default_value = m.to_euler("XYZ")
 
 
 def _materials(bpy) -> dict:
