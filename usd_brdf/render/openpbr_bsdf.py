@@ -46,7 +46,7 @@ def openpbr_bsdf(surface: OpenPbrSurface) -> Bsdf:
         coated_r = min(1.0, 2.0 * surface.coat_roughness**4 + spec_r**4) ** 0.25
         spec_r = spec_r + surface.coat_weight * (coated_r - spec_r)
     f0 = ior_to_f0(modulated_ior(surface.specular_ior, surface.specular_weight))
-    spec = float(np.mean(np.maximum(surface.specular_color, 0.0))) * min(1.0, f0 + 0.05)
+    spec = float(np.mean(np.maximum(surface.specular_color, 0.0))) * min(1.0, f0 + 0.05) if f0 > 0.0 else 0.0
     coat = surface.coat_weight * min(1.0, ior_to_f0(surface.coat_ior) + 0.05)
     diffuse = surface.base_weight * float(np.mean(np.maximum(surface.base_color, 0.0))) * (1.0 - f0)
     fuzz = surface.fuzz_weight * float(np.mean(surface.fuzz_color))
