@@ -9,6 +9,14 @@ second against raw embreex intersection throughput (incoherent rays on the same 
 same threads), the mean relative difference of the images, and where our time goes
 (cProfile shares of a smaller render). One JSON line; ``--markdown`` adds a table.
 Run: ``python benchmarks/bench_render.py [--res 256] [--spp 64]``.
+
+``--workers N`` measures scale-out instead: the same render on a LocalCluster of one
+single-thread Dask worker, then of N, each cluster started, every worker warmed
+(:func:`usd_brdf.render.distributed.warm_worker`: scene load and first render, timed
+per worker), then the render timed. Reports each worker's start-up (cluster start,
+scene load, first render), the warm render times, the speedup of N workers over one
+(warm, and cold: start-up included), and that the images are bit-identical to the
+threaded render. Run: ``python benchmarks/bench_render.py --workers 2 [--res 128] [--spp 512]``.
 """
 
 from __future__ import annotations
@@ -81,12 +89,66 @@ def mitsuba_times(plain: Path, res: int, spp: int) -> dict:
     return out
 
 
+def _cluster_run(scene_path: Path, settings: RenderSettings, workers: int) -> dict:
+    """One LocalCluster of ``workers`` single-thread workers: start-up per worker, then the render."""
+    from usd_brdf.render.distributed import dask_client, render_distributed, warm_worker, worker_stats
+    from usd_brdf.render.render import scene_digest
+
+    digest = scene_digest(scene_path)
+    space = "Linear Rec.709 (sRGB)"
+    start = time.perf_counter()
+    with dask_client(workers=workers) as client:
+        client.wait_for_workers(workers)
+        t_cluster = time.perf_counter() - start
+        warm = client.run(warm_worker, str(scene_path), digest, None, crossval.models(), None, space)
+        t_warm = time.perf_counter() - start
+        begin = time.perf_counter()
+        image = render_distributed(scene_path, settings, overrides=crossval.models(), working_space=space,
+                                   digest=digest, client=client)
+        t_render = time.perf_counter() - begin
+        loads = {w["pid"]: w["loads"] for w in client.run(worker_stats).values()}
+    return {"workers": workers, "cluster_start_s": round(t_cluster, 2), "startup_s": round(t_warm, 2),
+            "per_worker": [{"pid": w["pid"], "load_s": round(w["load_s"], 2),
+                            "first_render_s": round(w["first_render_s"], 2), "scene_loads": loads.get(w["pid"])}
+                           for w in warm.values()],
+            "render_s": round(t_render, 2), "image": image}
+
+
+def scale_out(workers: int, res: int, spp: int) -> dict:
+    """The --workers report: one single-thread worker against ``workers`` of them."""
+    with tempfile.TemporaryDirectory() as tmp:
+        plain = crossval.plain_probe(PROBE, Path(tmp) / "city.exr")
+        scene_path = crossval.write_usd(Path(tmp) / "xval.usda", plain)
+        settings = RenderSettings(res, res, spp, 0, DEPTH, 1)
+        one = _cluster_run(scene_path, settings, 1)
+        many = _cluster_run(scene_path, settings, workers)
+        tracer = Tracer(load_scene(scene_path, overrides=crossval.models(), working_space="Linear Rec.709 (sRGB)"))
+        threaded = render_scene(tracer, RenderSettings(res, res, spp, 0, DEPTH, os.cpu_count() or 1))
+    identical = bool(np.array_equal(one.pop("image"), threaded) and np.array_equal(many.pop("image"), threaded))
+    return {"mode": "scale-out", "res": res, "spp": spp, "max_depth": DEPTH, "one_worker": one,
+            f"{workers}_workers": many, "speedup_warm": round(one["render_s"] / max(many["render_s"], 1e-9), 2),
+            "speedup_cold": round((one["startup_s"] + one["render_s"]) /
+                                  max(many["startup_s"] + many["render_s"], 1e-9), 2),
+            "bit_identical_to_threads": identical}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--res", type=int, default=256)
     parser.add_argument("--spp", type=int, default=64)
     parser.add_argument("--markdown", action="store_true")
+    parser.add_argument("--workers", type=int, help="measure scale-out: 1 single-thread Dask worker against N")
     args = parser.parse_args(argv)
+    if args.workers:
+        report = scale_out(args.workers, args.res, args.spp)
+        print(json.dumps(report))
+        if args.markdown:
+            many = report[f"{args.workers}_workers"]
+            print("\n| workers | start-up (s) | render (s) |\n|---|---|---|")
+            for run in (report["one_worker"], many):
+                print(f"| {run['workers']} | {run['startup_s']:.2f} | {run['render_s']:.2f} |")
+            print(f"\nspeedup {report['speedup_warm']}x warm, {report['speedup_cold']}x with start-up")
+        return 0
     threads = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as tmp:
         plain = crossval.plain_probe(PROBE, Path(tmp) / "city.exr")

@@ -89,6 +89,22 @@ def _render_chunk(scene_path: str, digest: str, camera, overrides, ocio, working
     return tracer.render_samples(dataclasses.replace(settings, threads=threads), lo, hi)
 
 
+def warm_worker(scene_path: str, digest: str, camera=None, overrides=None, ocio=None, working_space=None,
+                render_context: str = "usdBrdf", max_triangles: int | None = None, threads: int = 1) -> dict:
+    """Load the scene into this process's cache and run the kernels once (an 8 x 8, 1-spp
+    render): run on every worker with ``client.run`` before timing. Returns the pid and
+    seconds spent loading (``load_s``) and on the first render (``first_render_s``, numba
+    kernels loaded or compiled)."""
+    from .tracers import tracer_for
+
+    limit_threads(threads)
+    start = time.perf_counter()
+    tracer = tracer_for(scene_path, digest, camera, overrides, ocio, working_space, render_context, max_triangles)
+    loaded = time.perf_counter()
+    tracer.render_samples(RenderSettings(8, 8, 1, 0, 2, threads=threads), 0, 1)
+    return {"pid": os.getpid(), "load_s": loaded - start, "first_render_s": time.perf_counter() - loaded}
+
+
 def worker_stats() -> dict:
     """This process's scene loads (:data:`.tracers.stats`) and pid: run on every worker with ``client.run``."""
     from .tracers import stats

@@ -38,6 +38,10 @@ def tracer_for(scene_path, digest: str, camera=None, overrides=None, ocio=None, 
     from .scene import load_scene
     from .tracer import Tracer
 
+    from .scene_meshes import TRIANGLE_LIMIT
+
+    if max_triangles is None:
+        max_triangles = TRIANGLE_LIMIT.get()
     key = (digest, camera, overrides_key(overrides), config_uri(ocio), working_space, render_context, max_triangles)
     with _lock:
         if key in _tracers:
