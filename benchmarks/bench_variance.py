@@ -104,7 +104,8 @@ def bench_scene(res: int, spp: int, n_seeds: int, variant: str, configs=CONFIGS)
     if theirs is not None:
         m_theirs = theirs.mean(axis=0)
         for s, stack in stacks.items():
-            out[f"{s}_mean_rel_diff_to_mitsuba"] = round(float(abs(stack.mean() - m_theirs.mean()) / m_theirs.mean()), 4)
+            rel = abs(stack.mean() - m_theirs.mean()) / m_theirs.mean()
+            out[f"{s}_mean_rel_diff_to_mitsuba"] = round(float(rel), 4)
     base = configs[0]
     for c in configs[1:]:
         out[f"{c}_over_{base}_per_pixel_ratio_median"] = round(float(
@@ -149,14 +150,16 @@ def demo_shot(demo: Path, res: int, spp: int, n_seeds: int, flip_spp: int, confi
             float(var[c][small].mean() / var[configs[0]][small].mean()), 3)
     if flip_spp:
         with tempfile.TemporaryDirectory() as tmp:
+            space = loaded.working_space
             for s in configs:
+                tag = s.replace(":", "_")
                 exrs = []
                 for seed in (1, 101):
                     image = render_scene(tracer, _settings(s, frame, flip_spp, seed, 8))
-                    exrs.append(_write_exr(Path(tmp) / f"{s.replace(':', '_')}_{seed}.exr", image))
-                noise = compare(exrs[0], exrs[1], Path(tmp) / f"noise_{s.replace(':', '_')}", cg_colorspace=loaded.working_space,
-                                photo_colorspace=loaded.working_space, mask=str(mask_png), exposure_match="frame")
-                measured = compare(exrs[0], plate, Path(tmp) / f"measured_{s.replace(':', '_')}", cg_colorspace=loaded.working_space,
+                    exrs.append(_write_exr(Path(tmp) / f"{tag}_{seed}.exr", image))
+                noise = compare(exrs[0], exrs[1], Path(tmp) / f"noise_{tag}", cg_colorspace=space,
+                                photo_colorspace=space, mask=str(mask_png), exposure_match="frame")
+                measured = compare(exrs[0], plate, Path(tmp) / f"measured_{tag}", cg_colorspace=space,
                                    photo_colorspace=PLATE_COLORSPACE, mask=str(mask_png), exposure_match="frame")
                 out[f"{s}_noise_flip_mean"] = round(noise.frame.metrics.flip_mean, 4)
                 out[f"{s}_measured_flip_mean"] = round(measured.frame.metrics.flip_mean, 4)

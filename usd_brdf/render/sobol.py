@@ -27,8 +27,9 @@ Dimensions come in pairs ``(2j, 2j + 1)``: the 2D sample of a strategy (a pixel
 position, a light sample, a BSDF sample) must sit on an even dimension to be
 stratified jointly (:mod:`.rng` lays its dimensions out so). Values are multiples of
 2^-32 in [0, 1). Index bits above the 32 the matrices use (beyond 4096 x 4096 pixels at
-256 spp) select the scramble, so no two pixels share points. A sample is a pure function of (seed, pixel, sample index, spp,
-resolution, dimension): the image does not depend on how samples are chunked.
+256 spp) select the scramble, so no two pixels share points. A sample is a pure function
+of (seed, pixel, sample index, spp, resolution, dimension): the image does not depend on
+how samples are chunked.
 """
 
 from __future__ import annotations

@@ -21,8 +21,9 @@ Shading is two-sided: the shading frame turns to the side the path arrives from.
 Embree's ``tnear`` is fixed at 0, so every secondary ray starts ``offset`` away from
 the surface along the geometric normal, on the side it leaves toward. A path's
 random numbers are a pure function of (seed, pixel, sample, dimension) in the stream
-``RenderSettings.sampler`` names (:mod:`.rng`: ZSobol, the default, or independent), and a batch's pixel sums add its samples in a fixed order: the image
-does not depend on how the work is split.
+``RenderSettings.sampler`` names (:mod:`.rng`: ZSobol, the default, or independent),
+and a batch's pixel sums add its samples in a fixed order: the image does not depend
+on how the work is split.
 
 Radiance is in the scene's linear RGB (the lights' and materials' colour space).
 """
