@@ -79,19 +79,26 @@ def check_working_space(name: str | None, ocio: str | None = None) -> str | None
 
     if name is None:
         return None
+    def linear(space) -> bool:
+        if space.isData():
+            return False
+        try:
+            matrix(working_space(ocio), space.getName(), ocio)
+        except UsdBrdfError:
+            return False
+        return True
+
     config = get_config(ocio)
     space = config.getColorSpace(name)
-    if space is None:
-        linear = [n for n in config.getColorSpaceNames() if "linear" in n.lower() or n.lower().startswith("lin_")]
-        raise UsdBrdfError(f"--working-space: {config_uri(ocio)} has no colour space {name!r} "
-                           f"(linear ones: {', '.join(linear[:8])})")
-    canonical = space.getName()
-    try:
-        matrix(working_space(ocio), canonical, ocio)
-    except UsdBrdfError:
-        raise UsdBrdfError(f"--working-space: {canonical!r} is not a linear (scene-referred) space of "
-                           f"{config_uri(ocio)}; render in a linear space and view through --display") from None
-    return canonical
+    if space is None or not linear(space):
+        import PyOpenColorIO as OCIO
+
+        scene = [s for s in config.getColorSpaces() if s.getReferenceSpaceType() == OCIO.REFERENCE_SPACE_SCENE]
+        known = [s.getName() for s in scene if linear(s)]
+        what = f"has no colour space {name!r}" if space is None else \
+            f"{space.getName()!r} is not a linear colour space (render linear, view through --display)"
+        raise UsdBrdfError(f"--working-space: {config_uri(ocio)} {what}; linear ones: {', '.join(known)}")
+    return space.getName()
 
 
 def render_to_file(scene: str | os.PathLike, out: str | os.PathLike, settings: RenderSettings,

@@ -14,9 +14,9 @@ An interrupted render leaves two files beside each other (:func:`save_partial`):
   ``{"spp_done", "spp_target", "chunks_done", "state", "state_sha256"}``;
 - the state ``OUT.resume.npz`` (:func:`state_path`): the float64 sums, the chunk
   indices they hold and the render's identity (:func:`identity`: scene digest,
-  frame, spp, seed, depth, camera, models, render context, working space, OCIO
-  config, chunk size, usd_brdf version), written atomically before the EXR that
-  names it and its sha256.
+  every render setting that changes the image (frame, spp, seed, depth, sampler, ...),
+  camera, models, render context, working space, OCIO config, chunk size, usd_brdf
+  version), written atomically before the EXR that names it and its sha256.
 
 :func:`load_partial` reads them back for ``render --resume`` and refuses (one line)
 a state whose identity differs from the render asked for. :class:`StopOnSignals`
@@ -32,7 +32,7 @@ import json
 import os
 import signal
 import threading
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +41,8 @@ from ..errors import UsdBrdfError
 from .chunks import chunks
 
 STATE_SUFFIX = ".resume.npz"
+#: RenderSettings fields that do not change a bit of the image (so a resume may change them).
+IMAGE_INDEPENDENT = ("threads", "batch_paths")
 STATE_FORMAT = 1
 
 
@@ -107,14 +109,13 @@ class Accumulation:
 def identity(scene_digest: str, settings, camera=None, overrides=None, render_context: str = "usdBrdf",
              working_space: str = "", ocio: str = "") -> dict:
     """What must match for a partial render to be continued: everything the image depends
-    on (not threads, batch size or workers, which do not change a bit of it)."""
+    on (every setting but :data:`IMAGE_INDEPENDENT`; workers do not count either)."""
     from .. import __version__
     from .chunks import CHUNK_SPP
 
     return {
         "scene_digest": scene_digest,
-        "settings": {"width": settings.width, "height": settings.height, "spp": settings.spp,
-                     "seed": settings.seed, "max_depth": settings.max_depth},
+        "settings": {k: v for k, v in asdict(settings).items() if k not in IMAGE_INDEPENDENT},
         "camera": camera,
         "models": {str(k): repr(v) for k, v in sorted((overrides or {}).items())},
         "render_context": render_context,
