@@ -126,3 +126,22 @@ def test_a_tint_on_the_material_reaches_the_openpbr_render(tmp_path):
     ratio = np.median(tinted[sphere] / plain[sphere], axis=0)
     assert ratio[0] == pytest.approx(0.5, abs=0.03)    # f is linear in the tinted colours (EON: nearly)
     assert ratio[1] == pytest.approx(1.0, abs=0.03) and ratio[2] == pytest.approx(1.0, abs=0.03)
+
+
+def test_render_cli_renders_the_mtlx_context(capsys, tmp_path):
+    """``usd-brdf render --render-context mtlx`` renders the graph and records the context."""
+    import OpenImageIO as oiio
+
+    from tests.conftest import run_cli
+    from usd_brdf.cli import EXIT_OK
+
+    path = _mtlx_scene(tmp_path, OpenPbrSurface(base_color=(0.6, 0.3, 0.2), specular_roughness=0.3))
+    out = tmp_path / "mtlx.exr"
+    code, _, err = run_cli(capsys, "render", path, "--out", out, "--res", "16", "16", "--spp", "4",
+                           "--render-context", "mtlx")
+    assert code == EXIT_OK, err
+    spec = oiio.ImageBuf(str(out)).spec()
+    assert spec.get_string_attribute("usdBrdf:renderContext") == "mtlx"
+    pixels = oiio.ImageBuf(str(out)).get_pixels(oiio.FLOAT)
+    centre = pixels[6:10, 6:10, :3].mean(axis=(0, 1))
+    assert centre[0] > centre[1] > centre[2] > 0.0      # the graph's base colour, not the grey default
