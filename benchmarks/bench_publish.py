@@ -1,6 +1,9 @@
 """Benchmark: publishing at shot scale.
 
-Publishes N materials (default 200: tables tabulated from the shipped models with
+First times the two fits publish runs on every table, each on its own: the
+UsdPreviewSurface fit (``fit_preview``) and the OpenPBR Surface fit (``fit_openpbr``, the
+mtlx context; issue 19's target: both together <= 0.5 s a material), with their mean
+errors. Then publishes N materials (default 200: tables tabulated from the shipped models with
 varied tints, 18 x 36 x 90 isotropic RGB, so each carries a different preview fit),
 binds them all into one shot of N meshes whose geometry sits in a payload (one
 override layer, the shot composed once), then opens the bound shot once and resolves
@@ -24,6 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from usd_brdf.models import get_model
+from usd_brdf.models.openpbr_fit import fit_openpbr
+from usd_brdf.models.preview import fit_preview
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import write_table
 from usd_brdf.usd import register
@@ -82,6 +87,21 @@ def resolve_all(layer: Path) -> tuple[int, float]:
     return resolved, time.perf_counter() - start
 
 
+def time_fits(tables: list[Path]) -> dict:
+    """Each fit on each table, timed on its own (seconds per material) with its mean error."""
+    from usd_brdf.table.formats import read_table
+
+    loaded = [read_table(t) for t in tables]
+    out = {}
+    for name, fit in (("preview", fit_preview), ("openpbr", fit_openpbr)):
+        start = time.perf_counter()
+        errors = [fit(t.eval).error for t in loaded]
+        out[f"{name}_fit_per_material_s"] = round((time.perf_counter() - start) / len(loaded), 3)
+        out[f"{name}_fit_error_mean"] = round(float(np.mean(errors)), 4)
+    out["both_fits_per_material_s"] = round(out["preview_fit_per_material_s"] + out["openpbr_fit_per_material_s"], 3)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--materials", type=int, default=200)
@@ -94,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         (tmp / "tables").mkdir()
         (tmp / "shot").mkdir()
         tables = make_tables(tmp / "tables", n)
+        fits = time_fits(tables)
         start = time.perf_counter()
         published = [publish(t, t.stem, tmp / "assets") for t in tables]
         t_publish = time.perf_counter() - start
@@ -105,13 +126,15 @@ def main(argv: list[str] | None = None) -> int:
         count, t_resolve = resolve_all(tmp / "shot" / "bind.usda")
     if count != n:
         raise SystemExit(f"resolved {count} tables, expected {n}")
-    result = {"materials": n, "publish_s": round(t_publish, 2), "publish_per_material_s": round(t_publish / n, 3),
+    result = {"materials": n, **fits, "publish_s": round(t_publish, 2), "publish_per_material_s": round(t_publish / n, 3),
               "bind_s": round(t_bind, 3), "open_and_resolve_s": round(t_resolve, 3),
               "resolve_per_material_ms": round(1000 * t_resolve / n, 3)}
     print(json.dumps(result))
     if args.markdown:
         print("\n| phase | total (s) | per material |\n|---|---|---|")
-        print(f"| publish (fit + copy + layers) | {t_publish:.1f} | {t_publish / n:.3f} s |")
+        print(f"| UsdPreviewSurface fit alone | | {fits['preview_fit_per_material_s']:.3f} s |")
+        print(f"| OpenPBR Surface fit alone | | {fits['openpbr_fit_per_material_s']:.3f} s |")
+        print(f"| publish (both fits + copy + layers + .mtlx) | {t_publish:.1f} | {t_publish / n:.3f} s |")
         print(f"| bind (one override layer) | {t_bind:.2f} | {1000 * t_bind / n:.1f} ms |")
         print(f"| open shot + resolve every table | {t_resolve:.2f} | {1000 * t_resolve / n:.1f} ms |")
     return 0
