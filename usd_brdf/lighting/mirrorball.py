@@ -68,15 +68,25 @@ def _to_frame_edge(x0: float, y0: float, angle: float, w: int, h: int, margin: f
     return float(min(limits))
 
 
+#: Hough's circle search runs on the photograph reduced to at most this many pixels a side (at full
+#: size it took 25 s to 4 min on a 1024 px frame); the edge is then refined at full resolution.
+HOUGH_SIDE = 256
+
+
 def detect_ball(photo: np.ndarray) -> tuple[tuple[float, float], float]:
     """The ball's centre (x, y) and radius in pixels, found in a linear photograph.
 
-    First OpenCV's Hough circle transform on the log luminance (8-bit, blurred) gives
-    a rough circle (within a few pixels). Then, along 720 radial lines, the outermost
+    First OpenCV's Hough circle transform on the log luminance (8-bit, blurred, reduced
+    to :data:`HOUGH_SIDE` px a side: at full size it took 25 s to 4 min on a 1024 px
+    frame) gives a rough circle (within about 1%). Then, along 720 radial lines, the outermost
     strong edge within +/-10% of that radius is taken: the background outside a ball is
     smoother than the reflection inside. A circle is fitted to those points (algebraic
     fit, three rounds that drop outliers). Measured on synthetic frames: the centre is
-    within 1 px and the radius within 0.5%.
+    within 1.5 px and the radius within 0.5%. Where the background is noisier than the
+    reflection, the outermost edge can lie in the background: on the demo's merged 8-bit
+    brackets of a 500 px ball over colour noise, one view is found 3.4% too large, the
+    other 0.2% (so the demo gives ``--center``/``--radius``, as a set photographer who
+    framed the ball would).
     """
     import cv2
     from scipy.ndimage import map_coordinates
@@ -84,13 +94,7 @@ def detect_ball(photo: np.ndarray) -> tuple[tuple[float, float], float]:
     h, w = photo.shape[:2]
     lum = np.asarray(photo[:, :, :3], dtype=np.float64) @ LUMA_REC709
     log = np.log(np.maximum(lum, 1e-4))
-    lo, hi = np.percentile(log, [1.0, 99.5])
-    u8 = np.clip((log - lo) / max(hi - lo, 1e-9) * 255.0, 0, 255).astype(np.uint8)
-    circles = cv2.HoughCircles(cv2.GaussianBlur(u8, (5, 5), 1.5), cv2.HOUGH_GRADIENT, dp=1, minDist=min(h, w),
-                               param1=80, param2=30, minRadius=max(4, min(h, w) // 8), maxRadius=min(h, w) // 2)
-    if circles is None:
-        raise LightingError("mirror ball: no circle found; give --center X,Y and --radius R")
-    x0, y0, r0 = (float(v) for v in circles[0][0])
+    x0, y0, r0 = _hough_circle(log)
     grad = np.hypot(*np.gradient(cv2.GaussianBlur(log.astype(np.float32), (0, 0), 1.0)))
     points = []
     for a in np.linspace(0.0, 2.0 * np.pi, 720, endpoint=False):
@@ -113,6 +117,25 @@ def detect_ball(photo: np.ndarray) -> tuple[tuple[float, float], float]:
         off = np.abs(np.hypot(points[:, 0] - cx, points[:, 1] - cy) - r)
         points = points[off < max(1.0, 3.0 * float(np.median(off)))]
     return (float(cx), float(cy)), r
+
+
+def _hough_circle(log: np.ndarray) -> tuple[float, float, float]:
+    """Hough's strongest circle (x, y, r) in full-resolution pixels, found on a reduced copy."""
+    import cv2
+
+    h, w = log.shape
+    lo, hi = np.percentile(log, [1.0, 99.5])
+    u8 = np.clip((log - lo) / max(hi - lo, 1e-9) * 255.0, 0, 255).astype(np.uint8)
+    k = max(1, int(np.ceil(max(h, w) / HOUGH_SIDE)))
+    small = cv2.resize(u8, (max(1, w // k), max(1, h // k)), interpolation=cv2.INTER_AREA) if k > 1 else u8
+    side = min(small.shape)
+    circles = cv2.HoughCircles(cv2.GaussianBlur(small, (5, 5), 1.5), cv2.HOUGH_GRADIENT, dp=1, minDist=side,
+                               param1=80, param2=30, minRadius=max(4, side // 8), maxRadius=side // 2)
+    if circles is None:
+        raise LightingError("mirror ball: no circle found; give --center X,Y and --radius R")
+    x, y, r = (float(v) for v in circles[0][0])
+    sx, sy = w / small.shape[1], h / small.shape[0]
+    return x * sx, y * sy, r * (sx + sy) / 2.0
 
 
 def ball_pixels(ball: Ball, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
