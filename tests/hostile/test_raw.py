@@ -324,3 +324,16 @@ def test_a_genuine_compressed_npz_of_16m_samples_is_refused_from_its_headers(tmp
     real_16m_npz(path)
     assert path.stat().st_size < 2_000_000
     check_refused(tmp_path, ["raw", "info", path], "sixteen.npz", "16777216 samples", str(MAX_SAMPLES))
+
+
+@pytest.mark.parametrize("name, kind", [("assets/tables/carpaint_red.mbsdf", "table info"),
+                                        ("assets/shot/shot.usda", "validate"),
+                                        ("assets/shot/plate.png", "PNG"),
+                                        ("assets/hdri/courtyard.exr", "table info")])
+def test_a_file_of_another_kind_given_as_raw_data_is_named(name, kind):
+    """`raw info table.exr` said "not a zip file"; it now says what the file is and which command reads it."""
+    from tests.conftest import REPO
+
+    path = REPO / name
+    message = refuse(lambda: read_raw_npz(path), str(path), "not a raw-sample .npz file", kind, error=RawError)
+    assert "zip" not in message

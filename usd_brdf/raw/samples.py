@@ -195,10 +195,22 @@ _ZIP_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, O
                RuntimeError, NotImplementedError, KeyError, struct.error)
 
 
+#: Leading bytes of files people hand ``raw`` commands by mistake, and the command that reads them.
+_OTHER_FORMATS = ((b"\x76\x2f\x31\x01", "an OpenEXR image (a table? `usd-brdf table info`)"),
+                  (b"\x89PNG", "a PNG image"), (b"\xff\xd8\xff", "a JPEG image"),
+                  (b"#usda", "a USD layer (`usd-brdf validate`)"), (b"PXR-USDC", "a USD crate layer (`usd-brdf validate`)"),
+                  (b"NVIDIA ARC MBSDF", "an .mbsdf table (`usd-brdf table info`)"))
+
+
 def _zip(path: Path, f) -> zipfile.ZipFile:
     try:
         return zipfile.ZipFile(f)
     except _ZIP_ERRORS as e:
+        f.seek(0)
+        head = f.read(32)
+        kind = next((name for magic, name in _OTHER_FORMATS if head.startswith(magic)), None)
+        if kind:
+            raise RawError(f"{path}: not a raw-sample .npz file: it is {kind}") from None
         raise RawError(f"{path}: not a readable .npz file ({_reason(e)})") from None
 
 
