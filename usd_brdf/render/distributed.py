@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import signal
+import threading
 import time
 from contextlib import contextmanager
 from typing import Iterator
@@ -64,8 +66,17 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, tasks:
     n = workers or default_workers()
     if tasks is not None:
         n = min(n, tasks)
-    with LocalCluster(n_workers=max(1, n), threads_per_worker=1, processes=True, dashboard_address=None,
-                      env=worker_env(worker_threads)) as cluster:
+    # Worker processes ignore SIGINT (inherited at spawn): Ctrl-C in a terminal reaches the
+    # whole process group, and only the client should stop (and save a partial render).
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        cluster = LocalCluster(n_workers=max(1, n), threads_per_worker=1, processes=True, dashboard_address=None,
+                               env=worker_env(worker_threads))
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
+    with cluster:
         client = Client(cluster)
         try:
             yield client
@@ -122,7 +133,7 @@ def render_distributed(scene_path, settings: RenderSettings, camera=None, overri
     :func:`dask_client`). ``accumulation`` continues a partial render and receives every
     chunk; once ``stop`` is set, chunks not finished are cancelled and the image holds
     the samples done. ``progress(paths)`` is called as chunks arrive."""
-    from .render import scene_digest
+    from .digest import scene_digest
     from .scene_meshes import TRIANGLE_LIMIT
 
     acc = accumulation if accumulation is not None else Accumulation(settings.spp)

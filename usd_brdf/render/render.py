@@ -8,17 +8,15 @@ float32 radiance, W/(m^2 sr), in the scene's working colour space.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import time
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import SceneError
-from ..usd import register
 from . import rng
+from .digest import scene_digest
 from .distributed import render_distributed
 from .progressive import Accumulation
 from .tracer import RenderSettings, Tracer
@@ -40,20 +38,6 @@ class RenderResult:
     @property
     def complete(self) -> bool:
         return self.accumulation is None or self.accumulation.complete
-
-
-def scene_digest(path: str | os.PathLike) -> str:
-    """sha256 of the flattened stage and of every table and texture file it uses."""
-    register()                   # before any stage opens in this process
-    from pxr import Sdf, Usd, UsdUtils
-
-    stage = Usd.Stage.Open(str(path), Usd.Stage.LoadAll)
-    h = hashlib.sha256(stage.Flatten().ExportToString().encode())
-    _, assets, _ = UsdUtils.ComputeAllDependencies(Sdf.AssetPath(str(path)))
-    for asset in sorted(set(assets)):
-        if Path(asset).is_file():
-            h.update(Path(asset).read_bytes())
-    return h.hexdigest()
 
 
 def render_scene(tracer: Tracer, settings: RenderSettings, progress=None) -> np.ndarray:
