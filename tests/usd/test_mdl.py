@@ -66,7 +66,7 @@ def test_the_module_text_declares_imports_and_exports_the_material(published):
     text = module.read_text()
     assert text.startswith("mdl 1.6;\n")
     assert re.search(r"^import ::df::\*;$", text, re.M) and re.search(r"^import ::anno::\*;$", text, re.M)
-    signature = re.search(r"export material silk\(\s*color tint = color\(1\.0, 1\.0, 1\.0\)[^,]*?\]\],\s*"
+    signature = re.search(r"export material silk\(\s*color tint = color\(1\.0, 1\.0, 1\.0\)\s*\[\[.*?\]\],\s*"
                           r"float scale = 1\.0", text, re.S)
     assert signature, text
     assert "df::measured_bsdf(" in text and "mode: df::scatter_reflect" in text and "df::tint(" in text
@@ -153,7 +153,8 @@ def test_an_anisotropic_table_takes_the_openpbr_graph_s_mdl_from_materialx(tmp_p
     register()
     from pxr import Usd, UsdShade
 
-    material = UsdShade.Material(Usd.Stage.Open(str(result.root_layer)).GetDefaultPrim())
+    stage = Usd.Stage.Open(str(result.root_layer))
+    material = UsdShade.Material(stage.GetDefaultPrim())
     shader = UsdShade.Shader(material.GetSurfaceOutput("mdl").GetConnectedSources()[0][0].source.GetPrim())
     module = result.version_layer.parent / "aniso.mdl"
     assert shader.GetSourceAsset("mdl").resolvedPath == str(module)

@@ -60,8 +60,8 @@ def test_publish_two_versions_side_by_side(capsys, tmp_path, table_file):
     assert sorted(p.name for p in root.iterdir()) == ["cotton.usda", "cotton.usdz", "shaders", "tables", "v001", "v002"]
     stored = root / "tables" / f"{file_digest(table_file)[:16]}.exr"
     assert stored.read_bytes() == table_file.read_bytes()
-    assert sorted(p.name for p in (root / "v002").iterdir()) == [".usd-brdf-output", "cotton.mdl", "cotton.usda",
-                                                                 "cotton_table.usda"]
+    assert sorted(p.name for p in (root / "v002").iterdir()) == [".usd-brdf-output", "cotton.mdl", "cotton.mtlx",
+                                                                 "cotton.usda", "cotton_table.usda"]
     fields = _inspect(root / "cotton.usda")
     assert fields[:5] == ["cotton", "component", "v002", "v001,v002", "True"]
     assert fields[5:8] == ["/cotton/PreviewSurface", "/cotton/PreviewSurface", "/cotton/MeasuredBrdf"]

@@ -99,4 +99,5 @@ def test_the_usdz_package_passes_the_usdz_validators_and_the_table_rules(capsys,
     names = {v.GetMetadata().name for v in UsdValidation.ValidationRegistry().GetOrLoadAllValidators()}
     assert {"usdUtilsValidators:UsdzPackageValidator", "usdUtilsValidators:PackageEncapsulationValidator"} <= names
     code, out, err = run(capsys, "validate", tmp_path / "assets" / "cotton" / "cotton.usdz")
-    assert code == EXIT_OK and out == "", out         # no note either: the usdz leaves the mdl context out
+    assert code == EXIT_OK and _notes_only(out), out
+    assert "'mdl'" not in out                         # the usdz leaves the mdl context out
