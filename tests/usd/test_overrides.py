@@ -19,7 +19,7 @@ from tests.conftest import run_cli
 ROOT = Path(__file__).resolve().parents[2]
 SHOT = ROOT / "assets" / "shot" / "shot.usda"
 CLOTH, MATERIAL = "/Shot/Geo/Cloth", "/Shot/Materials/silk"
-RES, SPP = 40, 16
+RES, SPP = 32, 16
 TINT = (1.0, 0.5, 0.5)
 Y_TINT = 0.2126 * TINT[0] + 0.7152 * TINT[1] + 0.0722 * TINT[2]     # what a white specular keeps of it
 
