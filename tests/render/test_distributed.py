@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from usd_brdf.errors import SceneError
 from usd_brdf.render.render import render_scene
 from usd_brdf.render.scene import load_scene
 from usd_brdf.render.tracer import RenderSettings, Tracer
@@ -35,6 +36,9 @@ def test_one_and_two_workers_give_the_same_image(tmp_path):
         env = client.run(lambda: {k: os.environ.get(k) for k in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS")})
         assert len(env) == 2 and all(e == {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"} for e in env.values())
         two = render_distributed(path, settings, client=client)
+        # --max-triangles reaches the workers' scene loads (it used to stay with the client).
+        with pytest.raises(SceneError, match="max-triangles"):
+            render_distributed(path, settings, client=client, max_triangles=100)
     assert np.array_equal(one, two)
     assert np.array_equal(one, local)
     assert one.shape == (24, 32, 3) and one.mean() > 0
