@@ -13,7 +13,7 @@ BSDF (``import_usd_preview``). Meshes with no Material get the 0.18 grey diffuse
 ``usd-brdf render`` gives them. ``--distribution GGX`` swaps the Principled BSDF's
 default Multiscatter GGX for the single-scattering GGX lobe the UsdPreviewSurface spec
 defines (Blender's multiscatter adds the energy of inter-reflections between microfacets,
-about 7% on the published silk). Cycles renders on the CPU,
+8 to 10% more light from the published silk). Cycles renders on the CPU,
 no denoising, a 1-pixel box filter and the path length given, like ``usd-brdf render``.
 The EXR holds Blender's scene-linear radiance, which with Blender's default colour
 management is Linear Rec.709 (the ``Linear Rec.709`` space of its OCIO config); the view

@@ -44,17 +44,21 @@ class Bound:
     out: Path
     material: Path
     prims: tuple[str, ...]
+    look: str = ""              # the tint/scale override, as said in the summary ("" for none)
 
     def summary(self) -> str:
-        return (f"wrote {self.out}: {self.material.stem} bound to {len(self.prims)} prim(s); open {self.out} for "
-                "the shot with the binding")
+        look = f"; {self.look}, the UsdPreviewSurface fallback recomputed for it" if self.look else ""
+        return (f"wrote {self.out}: {self.material.stem} bound to {len(self.prims)} prim(s){look}; open {self.out} "
+                "for the shot with the binding")
 
 
 def bind_file(shot: str | os.PathLike, material: str | os.PathLike, prims: list[str], out: str | os.PathLike,
               strength: str = "weakerThanDescendants", purpose: str | None = None,
               tint: tuple[float, float, float] | None = None, scale: float | None = None) -> Bound:
     """:func:`bind`, as a stage result."""
-    return Bound(bind(shot, material, prims, out, strength, purpose, tint, scale), Path(material), tuple(prims))
+    look = ", ".join(([f"tint {','.join(f'{c:g}' for c in tint)}"] if tint is not None else [])
+                     + ([f"scale {scale:g}"] if scale is not None else []))
+    return Bound(bind(shot, material, prims, out, strength, purpose, tint, scale), Path(material), tuple(prims), look)
 
 
 def bind(shot: str | os.PathLike, material: str | os.PathLike, prims: list[str], out: str | os.PathLike,
