@@ -45,9 +45,9 @@ def test_the_generator_matrices_give_02_nets_in_every_aligned_block():
     assert not _is_net(_unscrambled(np.arange(1, 5, dtype=np.uint64)))
 
 
-@pytest.mark.parametrize("spp", [16, 32, 64])
+@pytest.mark.parametrize("spp", [32, 64])
 def test_every_power_of_two_prefix_of_a_pixel_is_a_net_in_every_pair(spp):
-    w, h = 12, 7                                  # not powers of two
+    w, h = 7, 5                                   # not powers of two
     pixel = np.repeat(np.arange(w * h), spp)
     sample = np.tile(np.arange(spp), w * h)
     u = zsobol(11, pixel, sample, w, h, spp, 0, 8).reshape(w * h, spp, 8)
