@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from usd_brdf.cli import EXIT_BAD_INPUT, EXIT_INTERRUPTED, main
-from usd_brdf.render.progressive import ResumeError, partial_header, state_path
+from usd_brdf.render.progressive import ResumeError, partial_header, state_files
 from usd_brdf.render.render import render_file
 from usd_brdf.render.tracer import RenderSettings
 from tests.conftest import real_file
@@ -95,7 +95,7 @@ def test_sigint_writes_a_partial_exr_and_resume_is_bit_identical(scene, referenc
     assert image.shape == (H, W, 3) and np.all(np.isfinite(image)) and image.mean() > 0
     # The partial image is a noisier estimate of the same picture.
     assert abs(image.mean() - reference.mean()) < 0.1 * reference.mean()
-    assert state_path(out).is_file()
+    assert [p.name for p in state_files(out)] == [record["state"]]
     hint = next(line for line in stderr.splitlines() if "resume with:" in line).split("resume with: ", 1)[1]
     argv = shlex.split(hint)
     assert argv[0] == "usd-brdf" and argv[-1] == "--resume"
@@ -104,7 +104,7 @@ def test_sigint_writes_a_partial_exr_and_resume_is_bit_identical(scene, referenc
     final, meta = _read(out)
     assert "usdBrdf:partial" not in meta and int(meta["usdBrdf:spp"]) == SPP
     assert np.array_equal(final, reference)
-    assert not state_path(out).exists()
+    assert state_files(out) == []
     assert partial_header(out) is None
 
 
@@ -165,7 +165,7 @@ def test_resume_refuses_other_settings(scene, partial, capsys, change, why):
     assert main(args) == EXIT_BAD_INPUT
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "cannot resume" in err and why in err, err
-    assert partial.read_bytes() == before and state_path(partial).is_file()    # nothing touched
+    assert partial.read_bytes() == before and len(state_files(partial)) == 1    # nothing touched
 
 
 def test_resume_refuses_a_changed_scene_or_a_damaged_state(scene, partial, capsys, tmp_path):
@@ -174,7 +174,7 @@ def test_resume_refuses_a_changed_scene_or_a_damaged_state(scene, partial, capsy
     other = scenes.sphere_in_dome(tmp_path / "other.usda", probe=real_file("hdri", "city.exr"), intensity=1.01)
     with pytest.raises(ResumeError, match="the scene changed"):
         render_to_file(other, partial, RenderSettings(W, H, SPP, SEED, 8, threads=1), resume=True)
-    state = state_path(partial)
+    state, = state_files(partial)
     data = bytearray(state.read_bytes())
     data[-10] ^= 0xFF
     state.write_bytes(bytes(data))
@@ -189,3 +189,20 @@ def test_resume_of_a_finished_render_is_refused(scene, tmp_path, capsys):
     assert main(args) == 0
     assert main(args + ["--resume"]) == EXIT_BAD_INPUT
     assert "not a partial render" in capsys.readouterr().err
+
+
+def test_checkpoints_let_a_killed_render_resume_bit_identically(scene, reference, tmp_path):
+    """``--checkpoint 0`` saves after every chunk: SIGKILL (no chance to save) mid-render
+    still leaves a consistent partial EXR and state, and the resume is bit-identical."""
+    from usd_brdf.render.files import render_to_file
+
+    out = tmp_path / "beauty.exr"
+    code, _, stderr = _interrupt(scene, out, signal.SIGKILL, 3 * W * H * 4, "--checkpoint", "0")
+    assert code == -signal.SIGKILL
+    record = partial_header(out)
+    assert record is not None and 4 <= record["spp_done"] < SPP, stderr
+    assert [p.name for p in state_files(out)] == [record["state"]]
+    result = render_to_file(scene, out, RenderSettings(W, H, SPP, SEED, 8, threads=2), resume=True)
+    assert not result.partial
+    assert np.array_equal(_read(out)[0], reference)
+    assert state_files(out) == []

@@ -57,7 +57,8 @@ def cmd_render(args: argparse.Namespace) -> int:
                                 progress_factory=_bars(args.progress_every),
                                 scheduler=args.scheduler, workers=args.workers, confine=args.confine,
                                 max_triangles=args.max_triangles, working_space=args.working_space,
-                                resume=args.resume, stop=stop.event, worker_threads=args.worker_threads)
+                                resume=args.resume, stop=stop.event, worker_threads=args.worker_threads,
+                                checkpoint_s=args.checkpoint)
     print(result.summary())
     if result.partial:
         if result.spp_done:
@@ -105,6 +106,9 @@ def add(sub) -> None:
     where = r.add_mutually_exclusive_group()
     where.add_argument("--workers", type=at_least(1), help="render on a local Dask cluster of N worker processes")
     where.add_argument("--scheduler", help="render on an existing Dask scheduler (tcp://host:port)")
+    r.add_argument("--checkpoint", type=float, metavar="S",
+                   help="also save the partial render and its resume state every S seconds, so a render killed "
+                        "outright (SIGKILL, a lost machine) resumes with --resume (default: only on SIGINT/SIGTERM)")
     r.add_argument("--progress-every", type=float, default=EVERY_S, metavar="S",
                    help=f"without a terminal, a progress line every S seconds (default {EVERY_S:g})")
     r.add_argument("--worker-threads", type=at_least(1), default=1,

@@ -127,12 +127,13 @@ def render_distributed(scene_path, settings: RenderSettings, camera=None, overri
                        scheduler: str | None = None, workers: int | None = None, progress=None,
                        working_space: str | None = None, render_context: str = "usdBrdf",
                        accumulation: Accumulation | None = None, stop=None, digest: str | None = None,
-                       max_triangles: int | None = None, worker_threads: int = 1, client=None):
+                       max_triangles: int | None = None, worker_threads: int = 1, client=None, on_chunk=None):
     """The image (H, W, 3) float32 radiance in the working space, its chunks rendered as Dask
     tasks (on ``client``, else on ``scheduler``, else a LocalCluster of ``workers``: see
     :func:`dask_client`). ``accumulation`` continues a partial render and receives every
     chunk; once ``stop`` is set, chunks not finished are cancelled and the image holds
-    the samples done. ``progress(paths)`` is called as chunks arrive."""
+    the samples done. ``progress(paths)`` and ``on_chunk(accumulation)`` are called as
+    chunks arrive."""
     from .digest import scene_digest
     from .scene_meshes import TRIANGLE_LIMIT
 
@@ -141,16 +142,16 @@ def render_distributed(scene_path, settings: RenderSettings, camera=None, overri
     limit = TRIANGLE_LIMIT.get() if max_triangles is None else max_triangles
     if client is not None:
         _run_chunks(client, acc, str(scene_path), digest, camera, overrides, ocio, working_space, render_context,
-                    limit, settings, worker_threads, progress, stop)
+                    limit, settings, worker_threads, progress, stop, on_chunk)
     else:
         with dask_client(scheduler, workers, worker_threads=worker_threads) as c:
             _run_chunks(c, acc, str(scene_path), digest, camera, overrides, ocio, working_space, render_context,
-                        limit, settings, worker_threads, progress, stop)
+                        limit, settings, worker_threads, progress, stop, on_chunk)
     return acc.image()
 
 
 def _run_chunks(client, acc: Accumulation, scene_path, digest, camera, overrides, ocio, working_space,
-                render_context, limit, settings, threads, progress, stop) -> None:
+                render_context, limit, settings, threads, progress, stop, on_chunk=None) -> None:
     from dask.distributed import as_completed
 
     ranges = acc.ranges
@@ -178,6 +179,8 @@ def _run_chunks(client, acc: Accumulation, scene_path, digest, camera, overrides
                         return
                     raise
                 acc.add(k, part)
+                if on_chunk is not None:
+                    on_chunk(acc)
                 if progress:
                     progress(n_pix * (ranges[k][1] - ranges[k][0]))
     finally:

@@ -107,7 +107,7 @@ def render_to_file(scene: str | os.PathLike, out: str | os.PathLike, settings: R
                    display_name: str | None = None, view: str | None = None, progress_factory=None,
                    scheduler: str | None = None, workers: int | None = None, confine=None,
                    max_triangles: int = MAX_TRIANGLES, working_space: str | None = None, resume: bool = False,
-                   stop=None, worker_threads: int = 1) -> Rendered:
+                   stop=None, worker_threads: int = 1, checkpoint_s: float | None = None) -> Rendered:
     """Render ``scene`` into the EXR ``out`` (see the module docstring); ``overrides`` maps
     Material paths to analytic models, ``render_context`` is ``usdBrdf`` or ``universal``;
     ``confine`` lists the folders every file read must lie under (None: anywhere);
@@ -117,6 +117,9 @@ def render_to_file(scene: str | os.PathLike, out: str | os.PathLike, settings: R
     writes a partial EXR and its resume state (:func:`.progressive.save_partial`);
     ``resume`` continues the partial render at ``out`` to the full ``spp``, refusing one
     of another scene or other settings. The result's ``partial`` says which happened.
+    With ``checkpoint_s``, the partial EXR and its state are also written after the first
+    chunk that ends ``checkpoint_s`` seconds after the last save, so a render killed
+    outright (SIGKILL, a lost machine) resumes from there.
     """
     from .progressive import Accumulation, identity, load_partial, remove_state, save_partial
     from .render import scene_digest
@@ -137,12 +140,14 @@ def render_to_file(scene: str | os.PathLike, out: str | os.PathLike, settings: R
     ident = identity(digest, settings, camera, overrides, render_context, working or default_space(ocio),
                      config_uri(ocio))
     acc = load_partial(out, ident) if resume else Accumulation(settings.spp)
+    on_chunk = _checkpoints(out, scene, settings, ident, digest, render_context, ocio, checkpoint_s)
     token = TRIANGLE_LIMIT.set(max_triangles)
     try:
         result = render_file(scene, settings, camera=camera, overrides=overrides, aovs=aovs, ocio=ocio,
                              progress_factory=progress_factory, scheduler=scheduler, workers=workers,
                              working_space=working, render_context=render_context, accumulation=acc, stop=stop,
-                             digest=digest, max_triangles=max_triangles, worker_threads=worker_threads)
+                             digest=digest, max_triangles=max_triangles, worker_threads=worker_threads,
+                             on_chunk=on_chunk)
     finally:
         TRIANGLE_LIMIT.reset(token)
     if not result.complete:
@@ -160,3 +165,27 @@ def render_to_file(scene: str | os.PathLike, out: str | os.PathLike, settings: R
         shown = (Path(display), d, v)
     return Rendered(Path(out), settings, result.working_space, result.seconds, result.paths, shown,
                     spp_done=settings.spp)
+
+
+def _checkpoints(out, scene, settings: RenderSettings, ident: dict, digest: str, render_context: str, ocio,
+                 every_s: float | None):
+    """The ``on_chunk`` callback saving the partial render every ``every_s`` seconds (None: never)."""
+    if every_s is None:
+        return None
+    import time
+
+    from .progressive import save_partial
+    from .render import RenderResult
+
+    start = last = time.monotonic()
+
+    def on_chunk(acc) -> None:
+        nonlocal last
+        now = time.monotonic()
+        if acc.complete or now - last < every_s:
+            return
+        result = RenderResult(None, settings, now - start, ident["working_space"], digest, render_context=render_context)
+        save_partial(out, acc, ident, metadata(result, scene, ocio))
+        last = now
+
+    return on_chunk

@@ -12,11 +12,13 @@ An interrupted render leaves two files beside each other (:func:`save_partial`):
 - the EXR at ``--out``: a valid image (the mean over the samples done so far), its
   ``usdBrdf:spp`` the samples done and ``usdBrdf:partial`` a JSON string
   ``{"spp_done", "spp_target", "chunks_done", "state", "state_sha256"}``;
-- the state ``OUT.resume.npz`` (:func:`state_path`): the float64 sums, the chunk
+- the state ``OUT.resume-HASH.npz`` (:func:`state_path`, HASH the start of its
+  sha256, so a save never overwrites the state the EXR on disk names): the float64 sums, the chunk
   indices they hold and the render's identity (:func:`identity`: scene digest,
   every render setting that changes the image (frame, spp, seed, depth, sampler, ...),
   camera, models, render context, working space, OCIO config, chunk size, usd_brdf
-  version), written atomically before the EXR that names it and its sha256.
+  version), written atomically before the EXR that names it and its sha256; older
+  states are removed after. A kill at any point leaves a consistent pair.
 
 :func:`load_partial` reads them back for ``render --resume`` and refuses (one line)
 a state whose identity differs from the render asked for. :class:`StopOnSignals`
@@ -40,7 +42,7 @@ import numpy as np
 from ..errors import UsdBrdfError
 from .chunks import chunks
 
-STATE_SUFFIX = ".resume.npz"
+STATE_INFIX = ".resume-"
 #: RenderSettings fields that do not change a bit of the image (so a resume may change them).
 IMAGE_INDEPENDENT = ("threads", "batch_paths")
 STATE_FORMAT = 1
@@ -126,10 +128,18 @@ def identity(scene_digest: str, settings, camera=None, overrides=None, render_co
     }
 
 
-def state_path(out: str | os.PathLike) -> Path:
-    """The resume state beside the EXR ``out``: ``OUT.resume.npz``."""
+def state_path(out: str | os.PathLike, sha256: str) -> Path:
+    """The resume state of content ``sha256`` beside the EXR ``out``: ``OUT.resume-HASH.npz``."""
     out = Path(out)
-    return out.with_name(out.name + STATE_SUFFIX)
+    return out.with_name(f"{out.name}{STATE_INFIX}{sha256[:16]}.npz")
+
+
+def state_files(out: str | os.PathLike) -> list[Path]:
+    """Every resume state beside ``out`` (one, but for a save cut short by a kill)."""
+    import glob
+
+    out = Path(out)
+    return sorted(Path(p) for p in glob.glob(glob.escape(str(out)) + STATE_INFIX + "*.npz"))
 
 
 def _state_bytes(acc: Accumulation, ident: dict) -> bytes:
@@ -148,13 +158,17 @@ def save_partial(out: str | os.PathLike, acc: Accumulation, ident: dict, metadat
     from ..atomic import write_bytes_atomic
     from .film import write_exr
 
-    state = state_path(out)
     data = _state_bytes(acc, ident)
+    sha = hashlib.sha256(data).hexdigest()
+    state = state_path(out, sha)
     write_bytes_atomic(state, data)
     partial = {"spp_done": acc.spp_done, "spp_target": acc.spp, "chunks_done": acc.next_chunk + len(acc.pending),
-               "state": state.name, "state_sha256": hashlib.sha256(data).hexdigest()}
+               "state": state.name, "state_sha256": sha}
     write_exr(out, acc.image(), {**metadata, "usdBrdf:spp": int(acc.spp_done),
                                  "usdBrdf:partial": json.dumps(partial, sort_keys=True)})
+    for old in state_files(out):
+        if old != state:
+            old.unlink(missing_ok=True)
     return state
 
 
@@ -235,10 +249,8 @@ def _check_identity(out, saved: dict, asked: dict) -> None:
 
 def remove_state(out: str | os.PathLike) -> None:
     """Remove ``out``'s resume state once the finished EXR has replaced the partial one."""
-    try:
-        state_path(out).unlink()
-    except FileNotFoundError:
-        pass
+    for state in state_files(out):
+        state.unlink(missing_ok=True)
 
 
 class StopOnSignals:

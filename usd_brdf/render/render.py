@@ -106,10 +106,11 @@ def coverage(tracer: Tracer, settings: RenderSettings, materials: list[str], sam
     return inside.reshape(settings.height, settings.width, samples).mean(axis=2)
 
 
-def render_chunks(tracer: Tracer, settings: RenderSettings, acc: Accumulation, progress=None, stop=None) -> None:
+def render_chunks(tracer: Tracer, settings: RenderSettings, acc: Accumulation, progress=None, stop=None,
+                  on_chunk=None) -> None:
     """Render ``acc``'s missing chunks in order on this machine's threads, adding each to
-    ``acc``; returns early once ``stop`` (a ``threading.Event``) is set, dropping the chunk
-    under way."""
+    ``acc`` (then calling ``on_chunk(acc)``); returns early once ``stop`` (a
+    ``threading.Event``) is set, dropping the chunk under way."""
     n_pix = settings.width * settings.height
     for k in acc.missing():
         lo, hi = acc.ranges[k]
@@ -124,6 +125,8 @@ def render_chunks(tracer: Tracer, settings: RenderSettings, acc: Accumulation, p
         if done[0] < n_pix * (hi - lo):         # stopped: batches were skipped
             return
         acc.add(k, part)
+        if on_chunk is not None:
+            on_chunk(acc)
         if stop is not None and stop.is_set():
             return
 
@@ -133,14 +136,15 @@ def render_file(scene_path: str | os.PathLike, settings: RenderSettings, camera:
                 progress_factory=None, scheduler: str | None = None, workers: int | None = None,
                 working_space: str | None = None, render_context: str = "usdBrdf",
                 accumulation: Accumulation | None = None, stop=None, digest: str | None = None,
-                max_triangles: int | None = None, worker_threads: int = 1) -> RenderResult:
+                max_triangles: int | None = None, worker_threads: int = 1, on_chunk=None) -> RenderResult:
     """Load, render (threads, or Dask when ``scheduler``/``workers`` asks for it) and return the image.
 
     ``render_context`` is ``usdBrdf`` (measured shaders first) or ``universal`` (every
     Material by its UsdPreviewSurface, as a renderer without usd_brdf sees it).
     ``accumulation`` continues a partial render (:mod:`.progressive`); once ``stop`` is
     set the render ends early and the result holds the samples done (``complete`` false,
-    no AOVs). The scene is loaded once per process (:mod:`.tracers`).
+    no AOVs); ``on_chunk(acc)`` is called after every chunk added (checkpoints). The
+    scene is loaded once per process (:mod:`.tracers`).
     """
     from .scene_meshes import TRIANGLE_LIMIT
 
@@ -160,9 +164,9 @@ def render_file(scene_path: str | os.PathLike, settings: RenderSettings, camera:
         if scheduler is not None or (workers is not None and workers > 1):
             render_distributed(scene_path, settings, camera, overrides, ocio, scheduler, workers,
                                bar.update if bar else None, working_space, render_context, accumulation=acc, stop=stop, digest=digest,
-                               max_triangles=limit, worker_threads=worker_threads)
+                               max_triangles=limit, worker_threads=worker_threads, on_chunk=on_chunk)
         else:
-            render_chunks(tracer, settings, acc, bar.update if bar else None, stop)
+            render_chunks(tracer, settings, acc, bar.update if bar else None, stop, on_chunk)
     finally:
         if bar:
             bar.close()
