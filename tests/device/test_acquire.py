@@ -53,7 +53,7 @@ class Simulator:
 
     def stop(self):
         self.proc.terminate()
-        self.proc.wait(10)
+        self.proc.communicate(timeout=10)       # waits, and closes the pipes
 
 
 @pytest.fixture
