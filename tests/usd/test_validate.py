@@ -101,3 +101,31 @@ def test_the_usdz_package_passes_the_usdz_validators_and_the_table_rules(capsys,
     code, out, err = run(capsys, "validate", tmp_path / "assets" / "cotton" / "cotton.usdz")
     assert code == EXIT_OK and _notes_only(out), out
     assert "'mdl'" not in out                         # the usdz leaves the mdl context out
+
+
+def test_validate_prints_no_usd_noise(asset):
+    """Sdr's parse of the measured shader's definition made USD warn "Invalid prim name
+    '<hash><UsdBrdfMeasured><usdBrdf>'" straight to file descriptor 2 on every validate (and so
+    on every publish and in the demo); the line is filtered, other USD diagnostics pass."""
+    import subprocess
+    import sys
+
+    from tests.conftest import REPO
+
+    out = subprocess.run([sys.executable, "-m", "usd_brdf.cli", "validate", str(asset / "cotton.usda")],
+                         capture_output=True, text=True, timeout=300, env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert out.returncode in (EXIT_OK, ExitCode.WARN), out.stderr
+    assert "Invalid prim name" not in out.stderr + out.stdout
+    assert "Warning: in" not in out.stderr
+
+
+def test_the_noise_filter_passes_other_diagnostics(capfd):
+    from pxr import Tf
+
+    from usd_brdf.usd.validate import _without_usd_noise
+
+    with _without_usd_noise():
+        Tf.Warn("Invalid prim name '123<UsdBrdfMeasured><usdBrdf>'")
+        Tf.Warn("a real problem")
+    err = capfd.readouterr().err
+    assert "a real problem" in err and "UsdBrdfMeasured" not in err

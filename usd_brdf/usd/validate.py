@@ -27,7 +27,11 @@ Findings are errors or warnings.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import re
+import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -169,10 +173,37 @@ def _default_prim(stage, path: Path) -> list[Finding]:
     return []
 
 
+#: USD's own diagnostics that are noise: Sdr names the node it parses from the measured shader's
+#: ``info:usdBrdf:sourceAsset`` with a prim-path-invalid identifier and warns once a process.
+USD_NOISE = re.compile(r"Invalid prim name '\d+<UsdBrdfMeasured><\w*>'")
+
+
+@contextlib.contextmanager
+def _without_usd_noise():
+    """USD writes its warnings to file descriptor 2 itself, past ``sys.stderr``: capture them for the
+    block and pass on every line but :data:`USD_NOISE`."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as captured:
+        os.dup2(captured.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            captured.seek(0)
+            for line in captured.read().decode("utf-8", "replace").splitlines(keepends=True):
+                if not USD_NOISE.search(line):
+                    sys.stderr.write(line)
+            sys.stderr.flush()
+
+
 def _usd_validation(stage, UsdValidation) -> list[Finding]:
     validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
     out = []
-    for error in UsdValidation.ValidationContext(validators).Validate(stage):
+    with _without_usd_noise():
+        errors = list(UsdValidation.ValidationContext(validators).Validate(stage))
+    for error in errors:
         kind = error.GetType()
         if kind not in (UsdValidation.ValidationErrorType.Error, UsdValidation.ValidationErrorType.Warn):
             continue
