@@ -26,7 +26,7 @@ REPO = Path(__file__).resolve().parents[1]
 COLUMNS = ("traceback", "hang", "memory", "wrong exit", "accepted silently", "outside root", "other")
 #: (row, file, pattern on the test name): the first match wins.
 ROWS = (
-    ("raw `.npz` (info, clean, resample, plot, view, export)", "test_raw.py", r"npz|raw_only|hostile_raw|written"),
+    ("raw `.npz` (info, clean, resample, plot, view, export)", "test_raw.py", r"npz|raw_only|hostile_raw|written|another_kind"),
     ("raw CSV", "test_raw.py", r"csv"),
     ("EXR tables (metadata, size claims, bombs, truncation)", "test_tables.py", r"exr|2_2\d|table_info|tables_only"),
     ("MERL, `.mbsdf`", "test_tables.py", r"merl|mbsdf"),
