@@ -74,11 +74,12 @@ class Tally:
         self.failures: list[tuple[str, str]] = []
 
     def pytest_runtest_logreport(self, report) -> None:
+        row = self.rows[row_of(report.nodeid)]
+        if report.when == "teardown":       # the count is recorded when the test's fixture finishes
+            row["cases"] += dict(report.user_properties).get("hostile_cases", 0)
         if report.when == "call" or (report.when == "setup" and not report.passed):
-            row = self.rows[row_of(report.nodeid)]
             if report.when == "call" or report.failed:
                 row["tests"] += 1
-                row["cases"] += dict(report.user_properties).get("hostile_cases", 1)
             if report.failed:
                 kind = classify(report.longreprtext)
                 row[kind] += 1
