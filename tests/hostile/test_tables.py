@@ -329,20 +329,25 @@ def test_cli_table_info_refuses_hostile_tables(good, tmp_path):
     check_refused(tmp_path, ["table", "info", fifo], "special.exr", "a FIFO")
 
 
+def _zeros_table(path, shape):
+    """An incidentOutgoing table of ``shape``, all zeros (RGB and confidence), written to ``path``:
+    the most compressible table file there is."""
+    from usd_brdf.table.brdf_table import regular_axes
+
+    write_table(BrdfTable("incidentOutgoing", regular_axes("incidentOutgoing", shape),
+                          np.zeros(shape + (3,), np.float32), confidence=np.zeros(shape, np.float32)), path)
+    return path
+
+
 def test_a_small_file_of_2_24_values_reads_under_300_mb(tmp_path):
     """All zeros, 2^24 values compress to ~75 KB; blocks of rows go straight into the table."""
     import subprocess
     import sys
 
-    from usd_brdf.table.brdf_table import regular_axes
     from tests.hostile.util import MEMORY_MB
 
     shape = (16, 64, 64, 64)
-    table = BrdfTable("incidentOutgoing", regular_axes("incidentOutgoing", shape), np.zeros(shape + (3,), np.float32),
-                      confidence=np.zeros(shape, np.float32))
-    path = tmp_path / "zeros.exr"
-    write_table(table, path)
-    del table
+    path = _zeros_table(tmp_path / "zeros.exr", shape)
     assert path.stat().st_size < 1_000_000
     child = ("import sys; from usd_brdf.table.formats import read_table; t = read_table(sys.argv[1]); "
              "print(t.shape, [l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')][0])")
@@ -355,21 +360,12 @@ def test_a_small_file_of_2_24_values_reads_under_300_mb(tmp_path):
 def test_a_small_file_of_2_26_values_is_a_decompression_bomb_refused_under_300_mb(tmp_path):
     """2^26 values is inside MAX_READ_VALUES, but ~280 KB of zeros decoding to 256 MiB is refused from the
     header (it peaked near 500 MB before); raising --max-values reads it."""
-    from usd_brdf.table.brdf_table import regular_axes
-
     shape = (16, 64, 64, 256)
-    table = BrdfTable("incidentOutgoing", regular_axes("incidentOutgoing", shape), np.zeros(shape + (3,), np.float32),
-                      confidence=np.zeros(shape, np.float32))
-    path = tmp_path / "zeros.exr"
-    write_table(table, path)
-    del table
+    path = _zeros_table(tmp_path / "zeros.exr", shape)
     assert path.stat().st_size < 1_000_000
     line = check_refused(tmp_path, ["table", "info", path], "zeros.exr", "decompression bomb")
     assert "--max-values" in line
     small = (16, 64, 64, 128)       # 2^25 values, 128 MiB: read once the limit is raised
-    table = BrdfTable("incidentOutgoing", regular_axes("incidentOutgoing", small), np.zeros(small + (3,), np.float32),
-                      confidence=np.zeros(small, np.float32))
-    write_table(table, path)
-    del table
+    _zeros_table(path, small)
     refuse(lambda: read_table(path), str(path), "decompression bomb", error=TableFormatError)
     assert read_table(path, max_values=(1 << 26) + 1).shape == small
