@@ -201,7 +201,10 @@ def test_checkpoints_let_a_killed_render_resume_bit_identically(scene, reference
     assert code == -signal.SIGKILL
     record = partial_header(out)
     assert record is not None and 4 <= record["spp_done"] < SPP, stderr
-    assert [p.name for p in state_files(out)] == [record["state"]]
+    names = [p.name for p in state_files(out)]
+    # the state the EXR names is there; a kill between the EXR's write and the removal of
+    # the state before it leaves that older one too (swept by the resume)
+    assert record["state"] in names and len(names) <= 2, names
     result = render_to_file(scene, out, RenderSettings(W, H, SPP, SEED, 8, threads=2), resume=True)
     assert not result.partial
     assert np.array_equal(_read(out)[0], reference)
