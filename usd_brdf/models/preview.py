@@ -27,7 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import minimize_scalar
 
 from ..frames import half_vector
 from ..hemisphere import cosine_hemisphere
@@ -36,7 +36,7 @@ from .base import BrdfModel, as_rgb
 ROUGHNESS_MIN = 0.001       # the glslfx clamps roughness here
 F0_MAX = 0.9                # the fitted specular level's bound: ior <= 37 (Blender's IOR input goes to 1000)
 FIT_PAIRS = 6000
-FIT_STARTS = (0.15, 0.35, 0.6)
+ROUGHNESS_GRID = 16         # roughness values searched before Brent's method
 WORKFLOWS = ("metallic", "specular")
 
 
@@ -122,17 +122,35 @@ def tinted(surface: PreviewSurface, factor) -> PreviewSurface:
 
 def _preview_terms(wi, wo, roughness):
     """The colour-independent parts: Schlick's ``(1 - wo.h)^5`` and ``D G / (4 cos_i cos_o)``."""
-    r = max(float(roughness), ROUGHNESS_MIN)
-    alpha = r * r
-    h = half_vector(wi, wo)
-    n_h = np.clip(h[:, 2], 0.0, 1.0)
-    e_h = np.clip(np.sum(wo * h, axis=1), 0.0, 1.0)
-    n_l, n_e = wi[:, 2], wo[:, 2]
-    a2 = alpha * alpha
-    d = a2 / (np.pi * (n_h * n_h * (a2 - 1.0) + 1.0) ** 2)
-    k = 0.5 * alpha
-    g = (n_e / (n_e * (1.0 - k) + k)) * (n_l / (n_l * (1.0 - k) + k))
-    return (1.0 - e_h) ** 5, d * g / (4.0 * n_l * n_e)
+    g = _Pairs.of(wi, wo)
+    return g.schlick, g.specular(roughness)
+
+
+@dataclass(frozen=True)
+class _Pairs:
+    """The roughness-free quantities of direction pairs: ``n.h``, ``n.wi``, ``n.wo`` and
+    Schlick's weight ``(1 - wo.h)^5``."""
+
+    n_h: np.ndarray
+    n_l: np.ndarray
+    n_e: np.ndarray
+    schlick: np.ndarray
+
+    @staticmethod
+    def of(wi, wo) -> "_Pairs":
+        h = half_vector(wi, wo)
+        e_h = np.clip(np.sum(wo * h, axis=1), 0.0, 1.0)
+        return _Pairs(np.clip(h[:, 2], 0.0, 1.0), wi[:, 2], wo[:, 2], (1.0 - e_h) ** 5)
+
+    def specular(self, roughness) -> np.ndarray:
+        """``D G / (4 cos_i cos_o)`` at ``roughness`` (clamped to :data:`ROUGHNESS_MIN`), 1/sr."""
+        r = max(float(roughness), ROUGHNESS_MIN)
+        alpha = r * r
+        a2 = alpha * alpha
+        d = a2 / (np.pi * (self.n_h * self.n_h * (a2 - 1.0) + 1.0) ** 2)
+        k = 0.5 * alpha
+        g = (self.n_e / (self.n_e * (1.0 - k) + k)) * (self.n_l / (self.n_l * (1.0 - k) + k))
+        return d * g / (4.0 * self.n_l * self.n_e)
 
 
 @dataclass(frozen=True)
@@ -161,8 +179,12 @@ def fit_preview(f, n_channels: int = 3, pairs: int = FIT_PAIRS, seed: int = 0,
     from the cosine distribution on both sides, so the plain residual ``f_preview - f`` is
     weighted by ``cos(theta_i) cos(theta_o)``: what a render integrates. Colours are bounded
     to [0, 1], ``F0`` to [0, :data:`F0_MAX`] in the metallic workflow, roughness to
-    [0.001, 1]; the best of a few roughness starts is kept. ``error`` is
-    ``rms(f_preview - f) / rms(f)`` over the same pairs.
+    [0.001, 1]. ``error`` is ``rms(f_preview - f) / rms(f)`` over the same pairs.
+
+    Variable projection: for a fixed roughness the model is linear in the effective diffuse
+    ``D = d (1 - F0)`` and in ``F0`` (:class:`_Projection`), a convex problem solved exactly
+    from a few inner products of the pairs; the roughness alone is searched (a grid of
+    :data:`ROUGHNESS_GRID` values, then Brent's method around the best).
     """
     if n_channels != 3:
         raise ValueError(f"the preview fit needs RGB, got {n_channels} channels")
@@ -173,45 +195,104 @@ def fit_preview(f, n_channels: int = 3, pairs: int = FIT_PAIRS, seed: int = 0,
     target = np.asarray(f(wi, wo), dtype=np.float64)
     scale = float(np.sqrt(np.mean(target ** 2))) or 1.0
     white = workflow == "metallic"
-    n_f0 = 1 if white else 3
-    n = 3 + n_f0 + 1
 
-    def unpack(p):
-        return p[0:3], np.broadcast_to(p[3:3 + n_f0], (3,)), p[-1]
+    geometry = _Pairs.of(wi, wo)
+    yy = np.sum(target * target, axis=0)
 
-    def residual(p):
-        d, f0, r = unpack(p)
-        return ((_preview_f(wi, wo, d, f0, r) - target) / scale).ravel()
+    def solve(r):
+        return _Projection.of(geometry, target, yy, r).solve(white)
 
-    def jacobian(p):
-        # f is bilinear in (d, F0) per channel: those columns are exact; roughness by a
-        # forward difference (what least_squares would do for all of them).
-        d, f0, r = unpack(p)
-        s, spec_term = _preview_terms(wi, wo, r)
-        F = f0[None, :] + (1.0 - f0[None, :]) * s[:, None]
-        jac = np.zeros((pairs, 3, n))
-        for c in range(3):
-            jac[:, c, c] = (1.0 - F[:, c]) / np.pi
-            jac[:, c, 3 + (0 if white else c)] = (1.0 - s) * (spec_term - d[c] / np.pi)
-        step = 1e-6 * max(1.0, abs(r))
-        r_step = r + step if r + step <= 1.0 else r - step
-        jac[:, :, -1] = (_preview_f(wi, wo, d, f0, r_step) - _preview_f(wi, wo, d, f0, r)) / (r_step - r)
-        return jac.reshape(pairs * 3, n) / scale
+    def cost(r):
+        """The sum of squared residuals at roughness ``r``, from the residuals themselves (the
+        inner products lose digits near an exact fit)."""
+        _, d, f0 = solve(r)
+        spec = geometry.specular(r)
+        F = f0[None, :] + (1.0 - f0[None, :]) * geometry.schlick[:, None]
+        return float(np.sum((d[None, :] / np.pi * (1.0 - F) + F * spec[:, None] - target) ** 2))
 
-    albedo = np.clip(np.pi * np.median(target, axis=0), 0.0, 1.0)
-    lower = [0.0] * (3 + n_f0) + [ROUGHNESS_MIN]
-    upper = [1.0] * 3 + [F0_MAX if white else 1.0] * n_f0 + [1.0]
-    best = None
-    for r0 in FIT_STARTS:
-        x0 = np.concatenate([albedo, np.full(n_f0, 0.04), [r0]])
-        sol = least_squares(residual, x0, bounds=(lower, upper), x_scale="jac", jac=jacobian, tr_solver="lsmr")
-        if best is None or sol.cost < best.cost:
-            best = sol
-    p = best.x
-    error = float(np.sqrt(np.mean(residual(p) ** 2)))
-    d, f0, r = unpack(p)
-    return PreviewFit(PreviewSurface(d.copy(), np.array(f0, dtype=np.float64), float(r)), error, pairs, seed,
-                      workflow)
+    grid = np.linspace(np.sqrt(ROUGHNESS_MIN), 1.0, ROUGHNESS_GRID) ** 2
+    costs = [solve(r)[0] for r in grid]
+    i = int(np.argmin(costs))
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+    best = minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10, "maxiter": 50})
+    r = float(best.x)
+    for edge in (lo, hi):                   # 'bounded' never evaluates the ends (roughness 0.001 or 1)
+        if cost(edge) < cost(r):
+            r = float(edge)
+    _, d, f0 = solve(r)
+    surface = PreviewSurface(d, f0, r)
+    error = float(np.sqrt(np.mean((_preview_f(wi, wo, d, f0, r) - target) ** 2))) / scale
+    return PreviewFit(surface, error, pairs, seed, workflow)
+
+
+@dataclass(frozen=True)
+class _Projection:
+    """The preview model at one roughness, ``f_c = D_c a + b0 + F0_c b1`` with
+    ``a = (1 - s) / pi``, ``b0 = s S``, ``b1 = (1 - s) S`` (``s`` Schlick's weight, ``S`` the
+    specular term ``D G / (4 cos_i cos_o)``) and ``D_c = d_c (1 - F0_c)``, as inner products
+    of those vectors and the target (the cost of any ``(D, F0)`` without the pairs)."""
+
+    aa: float
+    ab0: float
+    ab1: float
+    b0b0: float
+    b0b1: float
+    b1b1: float
+    ya: np.ndarray
+    yb0: np.ndarray
+    yb1: np.ndarray
+    yy: np.ndarray
+
+    @staticmethod
+    def of(pairs: "_Pairs", target, yy, roughness) -> "_Projection":
+        s, spec = pairs.schlick, pairs.specular(roughness)
+        a, b0, b1 = (1.0 - s) / np.pi, s * spec, (1.0 - s) * spec
+        return _Projection(a @ a, a @ b0, a @ b1, b0 @ b0, b0 @ b1, b1 @ b1, a @ target, b0 @ target, b1 @ target, yy)
+
+    def diffuse(self, f0):
+        """The best ``D`` for ``F0`` (per channel), in [0, 1 - F0]."""
+        return np.clip((self.ya - self.ab0 - f0 * self.ab1) / max(self.aa, 1e-300), 0.0, 1.0 - f0)
+
+    def cost(self, f0) -> np.ndarray:
+        """Per channel: the sum of squared residuals at ``F0`` with its best ``D``."""
+        d = self.diffuse(f0)
+        return (self.yy - 2.0 * (d * self.ya + self.yb0 + f0 * self.yb1) + d * d * self.aa + self.b0b0
+                + f0 * f0 * self.b1b1 + 2.0 * (d * self.ab0 + d * f0 * self.ab1 + f0 * self.b0b1))
+
+    def solve(self, white: bool):
+        """``(cost, d, F0)``: the exact optimum, one white ``F0`` in [0, F0_MAX] (``white``) or one
+        per channel in [0, 1] (:func:`_argmin_piecewise`)."""
+        knots = self._knots()
+        if white:
+            f0 = np.full(3, _argmin_piecewise(lambda x: np.sum(self.cost(x[:, None]), axis=1), knots, F0_MAX))
+        else:
+            f0 = np.array([_argmin_piecewise(lambda x, c=c: self.cost(x[:, None])[:, c], knots[c::3], 1.0)
+                           for c in range(3)])
+        d = self.diffuse(f0)
+        return float(np.sum(self.cost(f0))), np.where(f0 < 1.0, d / np.maximum(1.0 - f0, 1e-300), 0.0), f0
+
+    def _knots(self) -> np.ndarray:
+        """The ``F0`` at which a channel's best ``D`` meets a bound (0, or ``1 - F0``): (6,), by bound then channel."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            at_zero = (self.ya - self.ab0) / self.ab1
+            at_top = (self.ya - self.ab0 - self.aa) / (self.ab1 - self.aa)
+        return np.nan_to_num(np.concatenate([at_zero, at_top]), nan=-1.0, posinf=-1.0, neginf=-1.0)
+
+
+def _argmin_piecewise(h, knots: np.ndarray, top: float) -> float:
+    """The exact minimiser over [0, ``top``] of ``h``, a function of one variable that is
+    quadratic between ``knots`` (vectorised: ``h`` takes an array): the best of the ends,
+    the knots and each piece's vertex (from three points of the piece)."""
+    x = np.unique(np.concatenate([[0.0, top], knots[(knots > 0.0) & (knots < top)]]))
+    lo, hi = x[:-1], x[1:]
+    mid = 0.5 * (lo + hi)
+    h_lo, h_mid, h_hi = h(lo), h(mid), h(hi)
+    curvature = h_lo - 2.0 * h_mid + h_hi
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vertex = mid - 0.25 * (hi - lo) * (h_hi - h_lo) / curvature
+    vertex = np.where(curvature > 0.0, np.clip(np.nan_to_num(vertex, nan=0.0), lo, hi), lo)
+    candidates = np.concatenate([x, vertex])
+    return float(candidates[int(np.argmin(h(candidates)))])
 
 
 def _cosine(rng: np.random.Generator, n: int) -> np.ndarray:
