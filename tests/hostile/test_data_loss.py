@@ -5,9 +5,8 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,53 +18,47 @@ from usd_brdf.models import get_model
 from usd_brdf.table import BrdfTable
 from usd_brdf.table.formats import write_table
 from tests.conftest import REPO, run_cli
+from tests.hostile.killer import KILLED, Killer
 
 LIN = "Linear Rec.709 (sRGB)"
 
-# A child process that runs one usd-brdf command and dies (os._exit, as kill -9 would:
-# no cleanup runs) just before its KILL_AT-th file-system step inside ROOT.
-KILL_HARNESS = r"""
-import os, sys
-import usd_brdf.atomic as atomic
-root, kill_at = sys.argv[1], int(sys.argv[2])
-count = 0
-def step(fn):
-    def wrapped(*args, **kwargs):
-        global count
-        if any(isinstance(a, (str, bytes, os.PathLike)) and os.fsdecode(a).startswith(root) for a in args) \
-                or fn.__name__ in ("fsync", "_exchange"):
-            count += 1
-            if count == kill_at:
-                os._exit(137)
-        return fn(*args, **kwargs)
-    return wrapped
-for name in ("rename", "replace", "unlink", "rmdir", "mkdir", "fsync"):
-    setattr(os, name, step(getattr(os, name)))
-atomic._exchange = step(atomic._exchange)
-from usd_brdf.cli import main
-code = main(sys.argv[3:])
-print(f"steps: {count}", file=sys.stderr)
-sys.exit(code)
-"""
+#: publish's fits: pure functions of the table, computed before its first file-system step.
+FITS = ("usd_brdf.models.preview:fit_preview", "usd_brdf.models.openpbr_fit:fit_openpbr")
 
 
-def run_killed(root: Path, kill_at: int, *argv) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    return subprocess.run([sys.executable, "-c", KILL_HARNESS, str(root), str(kill_at), *map(str, argv)],
-                          capture_output=True, text=True, env=env, cwd=root, timeout=120)
+def _kind(step: str) -> str:
+    """A step with the writer's process id and random suffixes taken out (``.x.tmp-123-ab12`` ->
+    ``.x.tmp-*``), so one writer's steps compare with another run's."""
+    return re.sub(r"\.(tmp|staging|old)-\d+-[^/ ]*", r".\1-*", step)
 
 
-def kill_campaign(root: Path, argv: list, check) -> int:
-    """Run ``argv`` killed before each of its steps in turn, then once to the end; ``check()``
-    after every run must find the outputs consistent. Returns the number of steps."""
-    k = 1
-    while True:
-        proc = run_killed(root, k, *argv)
-        check(killed=proc.returncode == 137)
-        if proc.returncode != 137:
-            assert proc.returncode == EXIT_OK, proc.stderr
-            return k - 1
-        k += 1
+def kill_at_every_step(killer: Killer, argv: list, check, fresh) -> list[str]:
+    """Kill ``argv`` before every one of its file-system steps; ``check(killed=)`` after every run.
+
+    First a traced run records the writer's steps from the starting state (``fresh()`` restores it),
+    then :meth:`Killer.campaign` kills run k before its k-th step, each run starting from what the
+    last one left (so leftovers on leftovers are swept too). Those leftovers change the later runs'
+    step sequences (a run that rolls a commit forward), so some steps of the writer may never be the
+    k-th: each such step is then killed from the starting state and the run after it must finish the
+    job. Returns the steps the kills fell before; every step of the traced run is among them."""
+    traced = killer.run(10**6, *argv, trace=True)
+    assert traced.returncode == EXIT_OK and traced.steps, traced.stderr
+    fresh()
+    reached = killer.campaign(argv, check)
+    for k, step in enumerate(traced.steps, start=1):
+        if _kind(step) in {_kind(s) for s in reached}:
+            continue
+        fresh()
+        run = killer.run(k, *argv)
+        assert run.returncode == KILLED and _kind(run.killed_at) == _kind(step), run.stderr
+        check(killed=True)
+        reached.append(run.killed_at)
+        run = killer.run(10**6, *argv)
+        check(killed=False)
+        assert run.returncode == EXIT_OK, run.stderr
+    assert {_kind(s) for s in traced.steps} <= {_kind(s) for s in reached}
+    assert len(reached) >= len(traced.steps)
+    return reached
 
 
 def digest(path: Path) -> str:
@@ -145,16 +138,20 @@ def test_a_report_folder_is_always_whole_after_a_kill_at_any_step(images, tmp_pa
     cg, photo = images
     review = tmp_path / "review"
     argv = ["compare", "--cg", cg, "--photo", photo, "--out", review]
-    assert run_killed(tmp_path, 10**6, *argv).returncode == EXIT_OK
-    whole = set(tree(review))
-    (review / "report.json").write_text('{"old": true}')     # tell the old report from the new one
+    with Killer(tmp_path) as killer:
+        assert killer.run(10**6, *argv).returncode == EXIT_OK
+        whole = set(tree(review))
 
-    def check(killed):
-        assert set(tree(review)) == whole                       # the old report or the new one, whole
-        assert digest(cg) and digest(photo)
+        def mark_old():                                          # tell the old report from the new one
+            (review / "report.json").write_text('{"old": true}')
 
-    steps = kill_campaign(tmp_path, argv, check)
-    assert steps >= 5 and '"old"' not in (review / "report.json").read_text()
+        def check(killed):
+            assert set(tree(review)) == whole                   # the old report or the new one, whole
+            assert digest(cg) and digest(photo)
+
+        mark_old()
+        steps = kill_at_every_step(killer, argv, check, fresh=mark_old)
+    assert len(steps) >= 5 and '"old"' not in (review / "report.json").read_text()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cg.exr", "photo.exr", "review"]   # nothing stale
 
 
@@ -220,8 +217,9 @@ def test_publish_force_is_consistent_after_a_kill_at_any_step(capsys, table_file
         assert (root / "v001" / "cotton.usda").is_file()
 
     argv = ["publish", table_file, "--name", "cotton", "--out", out, "--version", "1", "--force"]
-    steps = kill_campaign(tmp_path, argv, check)
-    assert steps >= 5
+    with Killer(tmp_path, memo=FITS) as killer:
+        steps = kill_at_every_step(killer, argv, check, fresh=lambda: None)
+    assert len(steps) >= 5
     assert sorted(p.name for p in root.iterdir()) == ["cotton.usda", "shaders", "tables", "v001"]   # nothing stale
     assert not [p for p in (root / "tables").iterdir() if p.name.startswith(".")]
 
@@ -292,21 +290,27 @@ def test_clean_outputs_are_consistent_after_a_kill_at_any_step(raw_file, tmp_pat
 
     out, edits = tmp_path / "clean.npz", tmp_path / "clean.edits.json"
     argv = ["clean", raw_file, "--out", out, "--author", "a"]
-    assert run_killed(tmp_path, 10**6, *argv, "--no-auto").returncode == EXIT_OK
-    old = (digest(out), digest(edits))
+    with Killer(tmp_path) as killer:
+        assert killer.run(10**6, *argv, "--no-auto").returncode == EXIT_OK
+        old = (digest(out), digest(edits))
+        old_bytes = (out.read_bytes(), edits.read_bytes())
 
-    def check(killed):
-        pair = (digest(out), digest(edits))
-        try:
-            read_raw_npz(out)
-        except RawError as e:       # the commit record is there: the next clean rolls it forward
-            assert "interrupted" in str(e)
-            assert run_killed(tmp_path, 10**6, "raw", "info", out).returncode == EXIT_BAD_INPUT
-            return
-        assert pair == old or (pair[0] != old[0] and pair[1] != old[1])     # both new or both old
+        def restore_old():
+            out.write_bytes(old_bytes[0])
+            edits.write_bytes(old_bytes[1])
 
-    steps = kill_campaign(tmp_path, argv, check)
-    assert steps >= 5 and digest(edits) != old[1]
+        def check(killed):
+            pair = (digest(out), digest(edits))
+            try:
+                read_raw_npz(out)
+            except RawError as e:       # the commit record is there: the next clean rolls it forward
+                assert "interrupted" in str(e)
+                assert killer.run(10**6, "raw", "info", out).returncode == EXIT_BAD_INPUT
+                return
+            assert pair == old or (pair[0] != old[0] and pair[1] != old[1])     # both new or both old
+
+        steps = kill_at_every_step(killer, argv, check, fresh=restore_old)
+    assert len(steps) >= 5 and digest(edits) != old[1]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["clean.edits.json", "clean.npz", "raw.npz"]
 
 
@@ -315,11 +319,12 @@ def test_an_interrupted_clean_is_finished_by_the_next(raw_file, tmp_path):
 
     out = tmp_path / "clean.npz"
     argv = ["clean", raw_file, "--out", out, "--author", "a"]
-    k = 1
-    while not commit_record(out).exists():           # the first kill that leaves the record
-        assert run_killed(tmp_path, k, *argv).returncode == 137
-        k += 1
-    assert run_killed(tmp_path, 10**6, *argv).returncode == EXIT_OK
+    with Killer(tmp_path) as killer:
+        k = 1
+        while not commit_record(out).exists():           # the first kill that leaves the record
+            assert killer.run(k, *argv).returncode == KILLED
+            k += 1
+        assert killer.run(10**6, *argv).returncode == EXIT_OK
     assert not commit_record(out).exists()
 
 
