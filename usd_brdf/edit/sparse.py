@@ -13,9 +13,13 @@ threshold are set aside and the rest re-predicted without them, until nothing ch
 A sample is an outlier when
 
 * its |log residual| (worst channel) exceeds ``max(k * noise, SPARSE_LOG_RATIO)``,
-  doubled on the scan's outer theta_o station, where the fit extrapolates outward;
-* its own run does not predict it within the same threshold (doubled at run ends):
-  a genuine feature that the hemisphere fit misses is smooth along theta_o;
+  times ``OUTER_FACTOR`` on the scan's outer theta_o station, where the fit
+  extrapolates outward;
+* its own run does not predict it within the same threshold (times ``OUTER_FACTOR``
+  at run ends): a genuine feature that the hemisphere fit misses is smooth along
+  theta_o. At the pole (theta_o below ``POLE_DEG``) every run measures the same
+  direction, so when more than ``POLE_REPLICAS`` samples sit there the hemisphere fit
+  is a comparison with replicates, not an extrapolation, and the run is not asked;
 * it is not a *spike* (above its prediction) whose half vector lies within
   ``MIRROR_DEG`` of the normal: a coarsely sampled specular peak (whose lobe
   stretches in wo at grazing) and a spike on it look the same, and only the first is
@@ -41,6 +45,9 @@ NEIGHBOURS = 12          # nearest outgoing directions in each local fit (6 unkn
 MIRROR_DEG = 3.0         # spikes whose half vector is this close to the normal are not flagged
 OUTER_STATION_DEG = 1.0  # samples within this of the highest theta_o are on the outer station
 MAX_ROUNDS = 6
+OUTER_FACTOR = 1.5       # the threshold on the outer station, where the fit extrapolates outward
+POLE_DEG = 0.5           # theta_o below this: the normal direction, where every run starts
+POLE_REPLICAS = 4        # more samples than this at the pole: one there is judged without its run
 
 
 def is_sparse(samples: RawSamples, group: Incident) -> bool:
@@ -67,13 +74,13 @@ def _local_quadratic(xy: np.ndarray, y: np.ndarray, trusted: np.ndarray) -> np.n
 
 
 def _limits(samples: RawSamples, idx: np.ndarray, k: float) -> np.ndarray:
-    """Per-sample log threshold: ``max(k * relative sigma, floor)``, doubled on the outer station."""
+    """Per-sample log threshold: ``max(k * relative sigma, floor)``, times ``OUTER_FACTOR`` on the outer station."""
     noise = 0.0
     if samples.sigma is not None:
         noise = np.max(samples.sigma[idx] / np.maximum(np.abs(samples.values[idx]), TINY), axis=1)
     limit = np.maximum(k * noise, SPARSE_LOG_RATIO)
     outer = samples.theta_o[idx] >= samples.theta_o[idx].max() - np.radians(OUTER_STATION_DEG)
-    return np.where(outer, 2.0 * limit, limit)
+    return np.where(outer, OUTER_FACTOR * limit, limit)
 
 
 def _hemisphere_suspects(samples: RawSamples, idx: np.ndarray, usable: np.ndarray, k: float):
@@ -93,7 +100,7 @@ def _hemisphere_suspects(samples: RawSamples, idx: np.ndarray, usable: np.ndarra
 
 
 def _run_agrees(samples: RawSamples, group: Incident, trusted: np.ndarray, k_limit: float) -> np.ndarray:
-    """Per sample (global mask): its run predicts it within ``k_limit`` (doubled at run ends)."""
+    """Per sample (global mask): its run predicts it within ``k_limit`` (times ``OUTER_FACTOR`` at run ends)."""
     agree = np.zeros(len(samples), bool)
     y = np.log(np.maximum(samples.values, TINY))
     for run in group.runs:
@@ -103,7 +110,7 @@ def _run_agrees(samples: RawSamples, group: Incident, trusted: np.ndarray, k_lim
         theta = samples.theta_o[ri]
         max_gap = max(4.0 * median_step(theta), np.radians(10.0))
         r = np.max(np.abs(residuals(theta, y[ri], trusted[ri], max_gap)), axis=1)
-        limit = np.where(one_sided(trusted[ri]), 2.0 * k_limit, k_limit)
+        limit = np.where(one_sided(trusted[ri]), OUTER_FACTOR * k_limit, k_limit)
         agree[ri] = np.isfinite(r) & (r <= limit)
     return agree
 
@@ -128,6 +135,8 @@ def sparse_outliers(samples: RawSamples, group: Incident, base: np.ndarray, k: f
     suspect, worst = _hemisphere_suspects(samples, idx, usable, k)
     trusted = np.zeros(len(samples), bool)
     trusted[idx[usable & ~suspect]] = True
-    keep = suspect & ~_run_agrees(samples, group, trusted, SPARSE_LOG_RATIO)[idx]
+    pole = samples.theta_o[idx] < np.radians(POLE_DEG)
+    replicated = pole & (np.count_nonzero(pole & usable) > POLE_REPLICAS)
+    keep = suspect & (replicated | ~_run_agrees(samples, group, trusted, SPARSE_LOG_RATIO)[idx])
     keep &= ~((worst > 0) & _near_mirror(samples, idx))
     return idx[keep]
