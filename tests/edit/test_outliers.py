@@ -150,3 +150,20 @@ def test_the_sparse_coating_scan_is_judged_across_planes(rate):
         p.append(precision), r.append(recall)
         assert peak_flagged == 0
     assert np.mean(p) >= PRECISION_MIN and np.mean(r) >= RECALL_MIN, (p, r)
+
+
+def test_a_spike_at_the_pole_is_judged_against_its_replicates():
+    """Every azimuth run of a sparse scan starts at theta_o 0: there a spike is compared with
+    the same direction measured by the other runs, even where its own run (whose end doubles
+    the tolerance) would let an x4 spike pass. Seeds whose scans hold such spikes."""
+    plan = load_plan(REPO / "assets" / "plans" / "irregular_coating.toml")
+    found = 0
+    for seed, rate in ((350, 0.005), (550, 0.01), (400, 0.02), (500, 0.02)):
+        raw, truth = simulate_raw("coating", plan.points, seed=seed, defects=Defects(
+            noise=0.01, outlier_rate=rate, jitter_deg=0.1))
+        at_pole = np.array([k is not None for k in truth["outlier"]]) & (np.degrees(raw.theta_o) < 0.5)
+        flagged = detect_outliers(raw)
+        assert np.all(flagged[at_pole]), np.flatnonzero(at_pole & ~flagged)
+        assert not np.any(flagged & (np.degrees(raw.theta_o) < 0.5) & ~at_pole)
+        found += int(at_pole.sum())
+    assert found >= 4
