@@ -14,7 +14,7 @@ produced a direction below the horizon.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Callable, Protocol
 
 import numpy as np
@@ -22,8 +22,10 @@ import numpy as np
 from ..hemisphere import cosine_hemisphere, cosine_hemisphere_pdf
 from ..models.microfacet import GGX, RoughConductor, ggx_ndf, smith_lambda
 from ..models.base import BrdfModel, SumModel
+from ..models.lambert import Lambert
 from ..models.preview import ROUGHNESS_MIN, PreviewSurface
 from .sampling import ggx_visible_normal, reflect
+from . import compiled_bsdf as cb
 
 MIN_COSINE_WEIGHT = 0.1     # every mixture keeps some cosine sampling: no region of the hemisphere is unsampled
 
@@ -69,6 +71,37 @@ class GgxLobe:
 
 
 @dataclass(frozen=True)
+class KernelSpec:
+    """What the compiled kernel (:mod:`.compiled_bsdf`) needs to evaluate a :class:`Bsdf`:
+    value components ``(COMP_* kind, parameters)`` summed (a table component's parameter
+    is the table itself), times ``factor`` per channel, then the colour ``matrix`` (row
+    vectors, negatives clipped) when set. The sampling lobes are the Bsdf's own."""
+
+    components: tuple
+    factor: np.ndarray = field(default_factory=lambda: np.ones(3))
+    matrix: np.ndarray | None = None
+
+
+def model_components(model) -> tuple | None:
+    """The compiled components of an analytic model, or None when the kernel has none for it."""
+    parts = model.lobes if isinstance(model, SumModel) else (model,)
+    out = []
+    for part in parts:
+        if isinstance(part, Lambert):
+            out.append((cb.COMP_LAMBERT, tuple(part.albedo)))
+        elif isinstance(part, RoughConductor):
+            out.append((cb.COMP_CONDUCTOR, (part.alpha_x, part.alpha_y, *part.eta, *part.k)))
+        elif isinstance(part, GGX):
+            out.append((cb.COMP_GGX, (part.alpha_x, part.alpha_y, *part.f0, *part.weight)))
+        elif isinstance(part, PreviewSurface):
+            out.append((cb.COMP_PREVIEW, (*part.diffuse_color, *part.specular_color, *part.specular_90,
+                                          part.roughness)))
+        else:
+            return None
+    return tuple(out) if 0 < len(out) <= cb.MAX_COMPONENTS else None
+
+
+@dataclass(frozen=True)
 class Bsdf:
     """``f`` (1/sr, no cosine, local frame) with a mixture of sampling lobes."""
 
@@ -76,6 +109,7 @@ class Bsdf:
     lobes: tuple[tuple[float, Lobe], ...]
     name: str = "bsdf"
     params: np.ndarray | None = None    # per-hit parameters (a texture's colour), aligned with wo; f(wi, wo, params)
+    kernel: KernelSpec | None = None    # the compiled form (:mod:`.compiled_bsdf`); None: numpy only
 
     def __post_init__(self):
         total = sum(w for w, _ in self.lobes)
@@ -138,7 +172,10 @@ def model_bsdf(model: BrdfModel, scale: np.ndarray | float = 1.0) -> Bsdf:
     total = sum(w for w, _ in lobes) + diffuse_share
     mixture = tuple((w / total, lobe) for w, lobe in lobes) + ((diffuse_share / total, CosineLobe()),)
     factor = np.broadcast_to(np.asarray(scale, dtype=np.float64), (3,))
-    return Bsdf(lambda wi, wo: model._eval_upper(wi, wo) * factor, mixture, getattr(model, "name", "model"))
+    components = model_components(model)
+    spec = None if components is None else KernelSpec(components, factor.copy())
+    return Bsdf(lambda wi, wo: model._eval_upper(wi, wo) * factor, mixture, getattr(model, "name", "model"),
+                kernel=spec)
 
 
 def preview_bsdf(surface: PreviewSurface) -> Bsdf:
@@ -149,7 +186,7 @@ def preview_bsdf(surface: PreviewSurface) -> Bsdf:
     w_spec = spec / (spec + diff) if spec + diff > 0 else 0.0
     w_spec = min(max(w_spec, 0.0), 1.0 - MIN_COSINE_WEIGHT)
     return Bsdf(surface._eval_upper, ((w_spec, GgxLobe(alpha, alpha)), (1.0 - w_spec, CosineLobe())),
-                "UsdPreviewSurface")
+                "UsdPreviewSurface", kernel=KernelSpec(model_components(surface)))
 
 
 def textured_preview_bsdf(surface: PreviewSurface, mean_diffuse: np.ndarray) -> Bsdf:
@@ -166,4 +203,5 @@ def textured_preview_bsdf(surface: PreviewSurface, mean_diffuse: np.ndarray) -> 
         white = _preview_f(wi, wo, np.ones(3), f0, rough, f90) - spec     # (1 - F) / pi
         return diffuse * white + spec
 
-    return Bsdf(f, sampling.lobes, "UsdPreviewSurface (textured)")
+    spec = KernelSpec(((cb.COMP_PREVIEW_TEXTURED, (0.0, 0.0, 0.0, *f0, *np.broadcast_to(f90, (3,)), rough)),))
+    return Bsdf(f, sampling.lobes, "UsdPreviewSurface (textured)", kernel=spec)

@@ -133,39 +133,52 @@ def _vose(scaled, prob, alias):
         prob[small[k]] = 1.0
 
 
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def sample_one(prob, alias, p_cell, flat, w, h, rows, rot, u1, u2, rad_out, k):
+    """One dome sample: world direction ``(x, y, z)`` and density per steradian; radiance into ``rad_out[k]``."""
+    n_cells = w * rows
+    x = u1 * n_cells
+    i = min(int(x), n_cells - 1)
+    f = x - i
+    if f < prob[i]:
+        cell, s = i, f / prob[i]
+    else:
+        cell, s = alias[i], (f - prob[i]) / (1.0 - prob[i])
+    row, col = cell // w, cell % w
+    u = (col + 0.5 + min(max(s, 0.0), 1.0)) / w
+    if u >= 1.0:
+        u -= 1.0
+    v = (row + u2) / rows
+    dx, dy, dz, cl = uv_to_direction(u, v)
+    wx = dx * rot[0, 0] + dy * rot[1, 0] + dz * rot[2, 0]
+    wy = dx * rot[0, 1] + dy * rot[1, 1] + dz * rot[2, 1]
+    wz = dx * rot[0, 2] + dy * rot[1, 2] + dz * rot[2, 2]
+    bilinear(flat, w, h, u, v, rad_out, k)
+    return wx, wy, wz, p_cell[cell] * n_cells / (2.0 * np.pi * np.pi * max(cl, 1e-12))
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def lookup_one(p_cell, flat, w, h, rows, rot, dx, dy, dz, rad_out, k):
+    """Radiance arriving from the world direction ``d`` into ``rad_out[k]``; returns the sampling density."""
+    n_cells = w * rows
+    x = dx * rot[0, 0] + dy * rot[0, 1] + dz * rot[0, 2]
+    y = dx * rot[1, 0] + dy * rot[1, 1] + dz * rot[1, 2]
+    z = dx * rot[2, 0] + dy * rot[2, 1] + dz * rot[2, 2]
+    u, v, cl = direction_to_uv(x, y, z)
+    col = int(np.floor(u * w - 0.5)) % w
+    row = min(max(int(v * rows), 0), rows - 1)
+    bilinear(flat, w, h, u, v, rad_out, k)
+    return p_cell[row * w + col] * n_cells / (2.0 * np.pi * np.pi * max(cl, 1e-12))
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def _sample(prob, alias, p_cell, flat, w, h, rows, rot, u1, u2, d_out, rad_out, pdf_out):
-    n_cells = w * rows
     for k in range(len(u1)):
-        x = u1[k] * n_cells
-        i = min(int(x), n_cells - 1)
-        f = x - i
-        if f < prob[i]:
-            cell, s = i, f / prob[i]
-        else:
-            cell, s = alias[i], (f - prob[i]) / (1.0 - prob[i])
-        row, col = cell // w, cell % w
-        u = (col + 0.5 + min(max(s, 0.0), 1.0)) / w
-        if u >= 1.0:
-            u -= 1.0
-        v = (row + u2[k]) / rows
-        dx, dy, dz, cl = uv_to_direction(u, v)
-        for a in range(3):
-            d_out[k, a] = dx * rot[0, a] + dy * rot[1, a] + dz * rot[2, a]
-        bilinear(flat, w, h, u, v, rad_out, k)
-        pdf_out[k] = p_cell[cell] * n_cells / (2.0 * np.pi * np.pi * max(cl, 1e-12))
+        d_out[k, 0], d_out[k, 1], d_out[k, 2], pdf_out[k] = sample_one(prob, alias, p_cell, flat, w, h, rows, rot,
+                                                                       u1[k], u2[k], rad_out, k)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _lookup(p_cell, flat, w, h, rows, rot, d, rad_out, pdf_out):
-    n_cells = w * rows
     for k in range(len(d)):
-        x = d[k, 0] * rot[0, 0] + d[k, 1] * rot[0, 1] + d[k, 2] * rot[0, 2]
-        y = d[k, 0] * rot[1, 0] + d[k, 1] * rot[1, 1] + d[k, 2] * rot[1, 2]
-        z = d[k, 0] * rot[2, 0] + d[k, 1] * rot[2, 1] + d[k, 2] * rot[2, 2]
-        u, v, cl = direction_to_uv(x, y, z)
-        col = int(np.floor(u * w - 0.5)) % w
-        row = min(max(int(v * rows), 0), rows - 1)
-        cell = row * w + col
-        bilinear(flat, w, h, u, v, rad_out, k)
-        pdf_out[k] = p_cell[cell] * n_cells / (2.0 * np.pi * np.pi * max(cl, 1e-12))
+        pdf_out[k] = lookup_one(p_cell, flat, w, h, rows, rot, d[k, 0], d[k, 1], d[k, 2], rad_out, k)

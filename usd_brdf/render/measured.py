@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..table.sampling import TableSampler
-from .bsdf import Bsdf, CosineLobe
+from . import compiled_bsdf as cb
+from .bsdf import Bsdf, CosineLobe, KernelSpec
 
 TABLE_LOBE_WEIGHT = 0.8      # the rest is cosine sampling, for what the tabulation resolves coarsely
 
@@ -24,4 +25,5 @@ def table_bsdf(table, factor=1.0, sampler: TableSampler | None = None) -> Bsdf:
     # A TableSampler is a Lobe as it is: sample(wo, u1, u2) and pdf(wi, wo).
     return Bsdf(f, ((TABLE_LOBE_WEIGHT, sampler),
                   (1.0 - TABLE_LOBE_WEIGHT, CosineLobe())),
-                f"table:{table.provenance.get('model', '') or table.parameterization}")
+                f"table:{table.provenance.get('model', '') or table.parameterization}",
+                kernel=KernelSpec(((cb.COMP_TABLE, table),), factor))

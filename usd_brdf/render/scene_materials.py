@@ -75,7 +75,8 @@ class ColorConverter:
         if m is None:
             return bsdf
         inner = bsdf.f
-        return Bsdf(lambda wi, wo: np.maximum(inner(wi, wo) @ m.T, 0.0), bsdf.lobes, bsdf.name)
+        spec = None if bsdf.kernel is None or bsdf.kernel.matrix is not None else replace(bsdf.kernel, matrix=m)
+        return Bsdf(lambda wi, wo: np.maximum(inner(wi, wo) @ m.T, 0.0), bsdf.lobes, bsdf.name, kernel=spec)
 
     def preview(self, surface: PreviewSurface) -> PreviewSurface:
         """A preview surface whose colours are in the working space (USD colours: linear Rec.709)."""

@@ -36,14 +36,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import rng
+from . import rng, wavefront
+from .compiled_scene import pack
 from .kernels import shade_hits
 from .lights import DomeLight
+from .path import FAR, OFFSET_SCALE, RR_DEPTH, bounce_uniforms  # noqa: F401 (re-exported)
 from .sampling import power_heuristic
 
-RR_DEPTH = 3
-OFFSET_SCALE = 2e-5              # ray-origin offset, relative to the scene's extent
-FAR = 1e30
+_bounce_uniforms = bounce_uniforms
 
 
 @dataclass(frozen=True)
@@ -57,18 +57,10 @@ class RenderSettings:
     batch_paths: int = 32768        # paths traced together (numpy overhead against cache size)
     sampler: str = "zsobol"         # the sample stream (rng.SAMPLERS): "zsobol" or "independent"
     dome_candidates: int = 2        # resampled dome NEE: candidates per strategy (0: NEE + power-heuristic MIS)
+    kernel: str = "numba"           # the per-vertex code (KERNELS): compiled wavefront, or the numpy reference
 
 
-def _bounce_uniforms(stream, pid, depth: int, candidates: int) -> np.ndarray:
-    """``(N, rng.DIMS_PER_BOUNCE)`` sample values of a bounce; only the dimensions the
-    estimators use with ``candidates`` are drawn (the rest stay 0). A value does not depend
-    on which others are drawn with it."""
-    u = np.zeros((len(pid), rng.DIMS_PER_BOUNCE))
-    extra = max(candidates - 1, 0)
-    for k0, k in ((0, rng.RIS_LIGHT + 2 * extra), (rng.RIS_BSDF, 2 * extra), (rng.RIS_LOBE, extra)):
-        if k:
-            u[:, k0:k0 + k] = stream.uniforms(pid, rng.bounce_dim(depth, k0), k)
-    return u
+KERNELS = ("numba", "numpy")
 
 
 class Tracer:
@@ -98,6 +90,7 @@ class Tracer:
         self.emissive = emission if np.any(emission > 0.0) else None
         self._lock = threading.Lock()
         self.stats = {"rays": 0, "shadow_rays": 0, "paths": 0}
+        self._packed = None
         if scene.n_triangles:                        # commit the BVH before threads share it
             self._intersect(np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]))
 
@@ -126,11 +119,30 @@ class Tracer:
 
     # --- a batch of paths ---------------------------------------------------------
 
+    def compiled(self):
+        """The scene packed for the compiled wavefront (:func:`.compiled_scene.pack`, once), or
+        the reason it cannot be (a string): such a scene renders on the numpy path."""
+        if self._packed is None:
+            packed = pack(self)
+            with self._lock:
+                if self._packed is None:
+                    self._packed = packed
+        return self._packed
+
+    def kernel_for(self, settings: RenderSettings) -> str:
+        """The kernel that renders with ``settings``: "numba" unless asked for numpy or the
+        scene has no compiled form (:meth:`compiled`)."""
+        if settings.kernel not in KERNELS:
+            raise ValueError(f"kernel {settings.kernel!r}: expected one of {', '.join(KERNELS)}")
+        return "numba" if settings.kernel == "numba" and not isinstance(self.compiled(), str) else "numpy"
+
     def radiance(self, pixels: np.ndarray, samples: np.ndarray, settings: RenderSettings) -> np.ndarray:
         """Radiance ``(N, 3)`` of the paths (pixel index, sample index) of one batch."""
         w, h = settings.width, settings.height
         if not 0 <= settings.dome_candidates <= rng.MAX_CANDIDATES:
             raise ValueError(f"dome_candidates {settings.dome_candidates}: expected 0 to {rng.MAX_CANDIDATES}")
+        if self.kernel_for(settings) == "numba":
+            return wavefront.radiance(self, self.compiled(), pixels, samples, settings)
         resampled = settings.dome_candidates > 0
         path_id = pixels.astype(np.uint64) * np.uint64(settings.spp) + samples.astype(np.uint64)
         stream = rng.stream(settings.sampler, settings.seed, w, h, settings.spp)

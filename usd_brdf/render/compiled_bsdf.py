@@ -1,0 +1,375 @@
+"""The tracer's BSDFs compiled (numba): evaluate, sample and give the density, one vertex at a time.
+
+The same functions as :mod:`.bsdf`, :mod:`.measured` and :mod:`.openpbr_bsdf`'s lobes, in the
+same order of floating-point operations where it matters (the reference numpy path and this
+one give the same image to float rounding, tests/render/test_kernels.py). Everything is in
+the local shading frame (normal +Z, tangent +X); ``f`` in 1/sr without the cosine, RGB in the
+render working space; densities per steradian.
+
+A material is a row of the packed arrays of :func:`usd_brdf.render.compiled_scene.pack`:
+
+* value components (``COMP_*``), summed, times a per-channel factor, then optionally a
+  3x3 colour matrix (negatives clipped), exactly as :class:`.scene_materials.ColorConverter`;
+* sampling lobes (``LOBE_*``) with mixture weights: the one-sample balance heuristic of
+  :class:`.bsdf.Bsdf`.
+
+``mat`` is the tuple ``(comp_kind, comp_par, factor, matrix, has_matrix, lobe_kind, lobe_w,
+lobe_par, n_lobes)``; ``tab`` the tables' samplers ``(ts_int, ts_f64, ts_cell)``; ``tex`` the
+per-hit diffuse colour of textured preview surfaces. Measured tables are evaluated by their
+own compiled lookup (:mod:`usd_brdf.table.lookup`, called by :mod:`.wavefront` on all the
+directions of a bounce at once): inlining the quadrilinear lookup here cost minutes of
+compilation. Values of OpenPBR and other models without analytic components here come from
+their numpy ``eval`` the same way; their sampling lobes are all compiled.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+COMP_NONE, COMP_LAMBERT, COMP_CONDUCTOR, COMP_GGX, COMP_PREVIEW, COMP_TABLE, COMP_PREVIEW_TEXTURED = range(7)
+LOBE_NONE, LOBE_COSINE, LOBE_GGX, LOBE_TABLE = range(4)
+MAX_COMPONENTS = 4
+MAX_LOBES = 4
+COMP_PARAMS = 12
+LOBE_PARAMS = 4            # alpha_x, alpha_y, rotation (radians), sampler index
+ROUGHNESS_MIN = 0.001      # models.preview.ROUGHNESS_MIN
+INV_PI = 1.0 / np.pi
+TWO_PI = 2.0 * np.pi
+
+_opts = dict(cache=True, nogil=True, error_model="numpy")
+
+
+# --- microfacet pieces ------------------------------------------------------------------
+
+
+@njit(inline="always", **_opts)
+def _half(ix, iy, iz, ox, oy, oz):
+    hx, hy, hz = ix + ox, iy + oy, iz + oz
+    n = np.sqrt(hx * hx + hy * hy + hz * hz)
+    if n > 0.0:
+        return hx / n, hy / n, hz / n
+    return 0.0, 0.0, 0.0
+
+
+@njit(inline="always", **_opts)
+def ggx_ndf(hx, hy, hz, ax, ay):
+    """Anisotropic GGX D(h), 1/sr (models.microfacet.ggx_ndf)."""
+    a = hx / ax
+    b = hy / ay
+    denom = a * a + b * b + hz * hz
+    return 1.0 / (np.pi * ax * ay * (denom * denom))
+
+
+@njit(inline="always", **_opts)
+def smith_lambda(x, y, z, ax, ay):
+    z2 = max(z * z, 1e-300)
+    a = ax * x
+    b = ay * y
+    a2_tan2 = (a * a + b * b) / z2
+    return 0.5 * (np.sqrt(1.0 + a2_tan2) - 1.0)
+
+
+@njit(inline="always", **_opts)
+def conductor_fresnel(cos_i, eta, k):
+    """Exact conductor Fresnel of one channel (models.microfacet.conductor_fresnel)."""
+    c = min(max(cos_i, 0.0), 1.0)
+    c2 = c * c
+    s2 = 1.0 - c2
+    s4 = s2 * s2
+    t1 = eta * eta - k * k - s2
+    ke = k * eta
+    a2_b2 = np.sqrt(max(t1 * t1 + 4.0 * (ke * ke), 0.0))
+    a = np.sqrt(max(0.5 * (a2_b2 + t1), 0.0))
+    term1 = a2_b2 + c2
+    term2 = 2.0 * c * a
+    r_s = (term1 - term2) / max(term1 + term2, 1e-300)
+    term3 = a2_b2 * c2 + s4
+    term4 = term2 * s2
+    r_p = r_s * (term3 - term4) / max(term3 + term4, 1e-300)
+    return 0.5 * (r_s + r_p)
+
+
+# --- tabulated sampling of measured tables (table.sampling.TableSampler) ------------------
+
+
+@njit(inline="always", **_opts)
+def _rotate(x, y, angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return c * x - s * y, s * x + c * y
+
+
+@njit(**_opts)
+def _sampler_node(ts, s, wox, woy, woz):
+    """table.sampling.TableSampler._node: the outgoing node and the azimuth to rotate by."""
+    ints = ts[0]
+    iso, n_to, n_po = ints[s, 0], ints[s, 1], ints[s, 2]
+    theta = np.arccos(min(max(woz, -1.0), 1.0))
+    phi = np.arctan2(woy, wox)
+    phi = phi + TWO_PI if phi < 0.0 else phi              # np.mod(phi, 2 pi), as the numpy sampler
+    it = min(max(int(theta / (0.5 * np.pi) * n_to), 0), n_to - 1)
+    if iso:
+        return it, phi
+    ip = int(np.rint(phi / TWO_PI * n_po)) % n_po
+    return it * n_po + ip, 0.0
+
+
+@njit(**_opts)
+def table_sample(ts, s, wox, woy, woz, u1, u2):
+    """TableSampler.sample for one ``wo``: a local direction (possibly below the horizon)."""
+    ints, f64, cell = ts[0], ts[1], ts[2]
+    iso, n_theta, n_phi = ints[s, 0], ints[s, 3], ints[s, 4]
+    node, rot = _sampler_node(ts, s, wox, woy, woz)
+    row0 = ints[s, 7] + node * (n_theta + 1)
+    lo, hi = 0, n_theta + 1                     # count of row_cdf entries <= u1 (a sorted row)
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if f64[row0 + mid] <= u1:
+            lo = mid + 1
+        else:
+            hi = mid
+    i = min(max(lo - 1, 0), n_theta - 1)
+    a_, b_ = f64[row0 + i], f64[row0 + i + 1]
+    v1 = min(max((u1 - a_) / max(b_ - a_, 1e-300), 0.0), 1.0)
+    c0 = ints[s, 8] + (node * n_theta + i) * (n_phi + 1)
+    lo, hi = 0, n_phi + 1
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if np.float64(cell[c0 + mid]) <= u2:
+            lo = mid + 1
+        else:
+            hi = mid
+    j = min(max(lo - 1, 0), n_phi - 1)
+    a_, b_ = np.float64(cell[c0 + j]), np.float64(cell[c0 + j + 1])
+    v2 = min(max((u2 - a_) / max(b_ - a_, 1e-300), 0.0), 1.0)
+    a = np.cos(i * (0.5 * np.pi / n_theta))
+    b = np.cos((i + 1) * (0.5 * np.pi / n_theta))
+    cos_t = a - v1 * (a - b)
+    sin_t = np.sqrt(max(1.0 - cos_t * cos_t, 0.0))
+    phi = (j + v2) * (TWO_PI / n_phi)
+    x, y, z = sin_t * np.cos(phi), sin_t * np.sin(phi), cos_t
+    if iso:
+        x, y = _rotate(x, y, rot)
+    return x, y, z
+
+
+@njit(**_opts)
+def table_pdf(ts, s, ix, iy, iz, wox, woy, woz):
+    """TableSampler.pdf for one pair; 0 below the horizon."""
+    if iz <= 0.0:
+        return 0.0
+    ints, f64, cell = ts[0], ts[1], ts[2]
+    iso, n_theta, n_phi = ints[s, 0], ints[s, 3], ints[s, 4]
+    node, rot = _sampler_node(ts, s, wox, woy, woz)
+    x, y = (ix, iy) if not iso else _rotate(ix, iy, -rot)
+    theta = np.arccos(min(max(iz, -1.0), 1.0))
+    phi = np.arctan2(y, x)
+    phi = phi + TWO_PI if phi < 0.0 else phi              # np.mod(phi, 2 pi), as the numpy sampler
+    i = min(max(int(theta / (0.5 * np.pi) * n_theta), 0), n_theta - 1)
+    j = min(max(int(phi / TWO_PI * n_phi), 0), n_phi - 1)
+    row0 = ints[s, 7] + node * (n_theta + 1)
+    p_row = f64[row0 + i + 1] - f64[row0 + i]
+    c0 = ints[s, 8] + (node * n_theta + i) * (n_phi + 1)
+    p_in_row = np.float64(cell[c0 + j + 1]) - np.float64(cell[c0 + j])
+    return p_row * p_in_row / f64[ints[s, 9] + i]
+
+
+# --- GGX visible normals ----------------------------------------------------------------
+
+
+@njit(**_opts)
+def ggx_sample(wox, woy, woz, ax, ay, u1, u2):
+    """GgxLobe.sample: reflect ``wo`` about a GGX visible normal (Heitz 2018)."""
+    if not woz > 0.0:
+        wox, woy, woz = 0.0, 0.0, 1.0
+    vx, vy, vz = ax * wox, ay * woy, woz
+    n = np.sqrt(vx * vx + vy * vy + vz * vz)
+    vx, vy, vz = vx / n, vy / n, vz / n
+    lensq = vx * vx + vy * vy
+    if lensq > 0.0:
+        inv = 1.0 / np.sqrt(max(lensq, 1e-300))
+        t1x, t1y, t1z = -vy * inv, vx * inv, 0.0
+    else:
+        t1x, t1y, t1z = 1.0, 0.0, 0.0
+    t2x = vy * t1z - vz * t1y
+    t2y = vz * t1x - vx * t1z
+    t2z = vx * t1y - vy * t1x
+    r, phi = np.sqrt(u1), TWO_PI * u2
+    p1, p2 = r * np.cos(phi), r * np.sin(phi)
+    s = 0.5 * (1.0 + vz)
+    p2 = (1.0 - s) * np.sqrt(max(1.0 - p1 * p1, 0.0)) + s * p2
+    p3 = np.sqrt(max(1.0 - p1 * p1 - p2 * p2, 0.0))
+    nx = p1 * t1x + p2 * t2x + p3 * vx
+    ny = p1 * t1y + p2 * t2y + p3 * vy
+    nz = p1 * t1z + p2 * t2z + p3 * vz
+    hx, hy, hz = ax * nx, ay * ny, max(nz, 1e-9)
+    n = np.sqrt(hx * hx + hy * hy + hz * hz)
+    hx, hy, hz = hx / n, hy / n, hz / n
+    d = wox * hx + woy * hy + woz * hz
+    return 2.0 * d * hx - wox, 2.0 * d * hy - woy, 2.0 * d * hz - woz
+
+
+@njit(**_opts)
+def ggx_pdf(ix, iy, iz, ox, oy, oz, ax, ay):
+    """GgxLobe.pdf: G1(wo) D(h) / (4 cos(theta_o))."""
+    hx, hy, hz = ix + ox, iy + oy, iz + oz
+    norm = np.sqrt(hx * hx + hy * hy + hz * hz)
+    if not (iz > 0.0 and oz > 0.0 and norm > 0.0):
+        return 0.0
+    hx, hy, hz = hx / norm, hy / norm, hz / norm
+    g1 = 1.0 / (1.0 + smith_lambda(ox, oy, oz, ax, ay))
+    return g1 * ggx_ndf(hx, hy, hz, ax, ay) / (4.0 * max(oz, 1e-300))
+
+
+# --- one material ------------------------------------------------------------------------
+
+
+@njit(**_opts)
+def _component(kind, par, ix, iy, iz, ox, oy, oz, tex, k, out, q):
+    """Adds component ``kind``'s ``f`` (both directions above the horizon) into ``out[q]``."""
+    if kind == COMP_LAMBERT:
+        for c in range(3):
+            out[q, c] += par[c] / np.pi
+    elif kind == COMP_CONDUCTOR or kind == COMP_GGX:
+        ax, ay = par[0], par[1]
+        hx, hy, hz = _half(ix, iy, iz, ox, oy, oz)
+        d = ggx_ndf(hx, hy, hz, ax, ay)
+        cos_d = ix * hx + iy * hy + iz * hz
+        if kind == COMP_CONDUCTOR:
+            g = 1.0 / ((1.0 + smith_lambda(ix, iy, iz, ax, ay)) * (1.0 + smith_lambda(ox, oy, oz, ax, ay)))
+            scalar = d * g / (4.0 * iz * oz)
+            for c in range(3):
+                out[q, c] += conductor_fresnel(cos_d, par[2 + c], par[5 + c]) * scalar
+        else:
+            g2 = 1.0 / (1.0 + smith_lambda(ix, iy, iz, ax, ay) + smith_lambda(ox, oy, oz, ax, ay))
+            m = (1.0 - min(max(cos_d, 0.0), 1.0)) ** 5.0
+            scalar = d * g2 / (4.0 * iz * oz)
+            for c in range(3):
+                f0 = par[2 + c]
+                out[q, c] += (f0 + (1.0 - f0) * m) * scalar * par[5 + c]
+    elif kind == COMP_PREVIEW or kind == COMP_PREVIEW_TEXTURED:
+        # par: diffuse (3), f0 (3), f90 (3), roughness (models.preview._preview_f)
+        r = max(par[9], ROUGHNESS_MIN)
+        alpha = r * r
+        hx, hy, hz = _half(ix, iy, iz, ox, oy, oz)
+        n_h = min(max(hz, 0.0), 1.0)
+        e_h = min(max(ox * hx + oy * hy + oz * hz, 0.0), 1.0)
+        a2 = alpha * alpha
+        t = n_h * n_h * (a2 - 1.0) + 1.0
+        d = a2 / (np.pi * (t * t))
+        kk = 0.5 * alpha
+        g = (oz / (oz * (1.0 - kk) + kk)) * (iz / (iz * (1.0 - kk) + kk))
+        s = (1.0 - e_h) ** 5.0
+        spec = d * g / (4.0 * iz * oz)
+        for c in range(3):
+            f0 = par[3 + c]
+            F = f0 + (par[6 + c] - f0) * s
+            if kind == COMP_PREVIEW:
+                out[q, c] += par[c] / np.pi * (1.0 - F) + F * spec
+            else:
+                sp = F * spec
+                white = (1.0 / np.pi * (1.0 - F) + sp) - sp
+                out[q, c] += tex[k, c] * white + sp
+
+
+@njit(**_opts)
+def bsdf_eval(mat, m, ix, iy, iz, ox, oy, oz, tex, k, out, q):
+    """``out[q]`` = material ``m``'s ``f(wi, wo)`` (Bsdf.eval; 0 where either is below the horizon)
+    for materials of analytic components (``eval_compiled``); ``tex[k]``: the hit's texture colour."""
+    comp_kind, comp_par, factor, matrix, has_matrix = mat[0], mat[1], mat[2], mat[3], mat[4]
+    for c in range(3):
+        out[q, c] = 0.0
+    if not (iz > 0.0 and oz > 0.0):
+        return
+    for j in range(comp_kind.shape[1]):
+        kind = comp_kind[m, j]
+        if kind == COMP_NONE:
+            break
+        _component(kind, comp_par[m, j], ix, iy, iz, ox, oy, oz, tex, k, out, q)
+    for c in range(3):
+        out[q, c] = out[q, c] * factor[m, c]
+    if has_matrix[m]:
+        r, g, b = out[q, 0], out[q, 1], out[q, 2]
+        for c in range(3):
+            out[q, c] = max(r * matrix[m, c, 0] + g * matrix[m, c, 1] + b * matrix[m, c, 2], 0.0)
+
+
+@njit(**_opts)
+def _lobe_pdf(kind, par, tab, ix, iy, iz, ox, oy, oz):
+    if kind == LOBE_COSINE:
+        return max(iz, 0.0) * INV_PI
+    if kind == LOBE_GGX:
+        if par[2] != 0.0:
+            ix, iy = _rotate(ix, iy, -par[2])
+            ox, oy = _rotate(ox, oy, -par[2])
+        return ggx_pdf(ix, iy, iz, ox, oy, oz, par[0], par[1])
+    return table_pdf(tab, int(par[3]), ix, iy, iz, ox, oy, oz)
+
+
+@njit(**_opts)
+def bsdf_pdf(mat, tab, m, ix, iy, iz, ox, oy, oz):
+    """Bsdf.pdf: the lobe mixture's density per steradian of ``wi`` given ``wo``."""
+    lobe_kind, lobe_w, lobe_par, n_lobes = mat[5], mat[6], mat[7], mat[8]
+    total = 0.0
+    for j in range(n_lobes[m]):
+        total += lobe_w[m, j] * _lobe_pdf(lobe_kind[m, j], lobe_par[m, j], tab, ix, iy, iz, ox, oy, oz)
+    return total if (iz > 0.0 and oz > 0.0) else 0.0
+
+
+@njit(**_opts)
+def bsdf_sample(mat, tab, m, ox, oy, oz, u_lobe, u1, u2):
+    """Bsdf.sample: ``(wi_x, wi_y, wi_z, pdf, valid)`` (pdf 0 when not valid)."""
+    lobe_kind, lobe_w, lobe_par, n_lobes = mat[5], mat[6], mat[7], mat[8]
+    n = n_lobes[m]
+    edge = 0.0
+    choice = 0
+    for j in range(n):                          # searchsorted(cumsum(weights), u, "right")
+        edge += lobe_w[m, j]
+        if edge <= u_lobe:
+            choice = j + 1
+    choice = min(choice, n - 1)
+    kind = lobe_kind[m, choice]
+    par = lobe_par[m, choice]
+    if kind == LOBE_COSINE:
+        r, phi = np.sqrt(u1), TWO_PI * u2
+        x, y, z = r * np.cos(phi), r * np.sin(phi), np.sqrt(max(1.0 - u1, 0.0))
+    elif kind == LOBE_GGX:
+        a, b = ox, oy
+        if par[2] != 0.0:
+            a, b = _rotate(ox, oy, -par[2])
+        x, y, z = ggx_sample(a, b, oz, par[0], par[1], u1, u2)
+        if par[2] != 0.0:
+            x, y = _rotate(x, y, par[2])
+    else:
+        x, y, z = table_sample(tab, int(par[3]), ox, oy, oz, u1, u2)
+    pdf = bsdf_pdf(mat, tab, m, x, y, z, ox, oy, oz)
+    valid = z > 0.0 and oz > 0.0 and pdf > 0.0 and np.isfinite(x) and np.isfinite(y) and np.isfinite(z)
+    return x, y, z, (pdf if valid else 0.0), valid
+
+
+# --- array forms (tests, chi-squared checks of the compiled samplers) ---------------------
+
+
+@njit(**_opts)
+def sample_many(mat, tab, m, wo, u_lobe, u1, u2, wi_out, pdf_out, valid_out):
+    """:func:`bsdf_sample` of material ``m`` for every row of ``wo``."""
+    for k in range(len(wo)):
+        x, y, z, pdf, valid = bsdf_sample(mat, tab, m, wo[k, 0], wo[k, 1], wo[k, 2], u_lobe[k], u1[k], u2[k])
+        wi_out[k, 0], wi_out[k, 1], wi_out[k, 2] = x, y, z
+        pdf_out[k] = pdf
+        valid_out[k] = valid
+
+
+@njit(**_opts)
+def pdf_many(mat, tab, m, wi, wo, out):
+    """:func:`bsdf_pdf` of material ``m`` for every row pair."""
+    for k in range(len(wo)):
+        out[k] = bsdf_pdf(mat, tab, m, wi[k, 0], wi[k, 1], wi[k, 2], wo[k, 0], wo[k, 1], wo[k, 2])
+
+
+@njit(**_opts)
+def eval_many(mat, m, wi, wo, tex, out):
+    """:func:`bsdf_eval` of material ``m`` (analytic components) for every row pair."""
+    for k in range(len(wo)):
+        bsdf_eval(mat, m, wi[k, 0], wi[k, 1], wi[k, 2], wo[k, 0], wo[k, 1], wo[k, 2], tex, k, out, k)
