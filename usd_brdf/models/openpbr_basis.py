@@ -1,0 +1,199 @@
+"""The OpenPBR fit's colour-free columns on a set of pairs, compiled (numba): one fused
+loop over the pairs instead of some hundred NumPy passes per evaluation.
+
+The same formulas as :mod:`usd_brdf.models.openpbr` (``dielectric_reflection``,
+``eon_terms``, ``zeltner_sheen`` and the layering of ``openpbr_f``), pair by pair; local
+frame normal +Z, tangent +X, values in 1/sr without the cosine. For the shape parameters
+of :mod:`usd_brdf.models.openpbr_fit`, :func:`columns` gives ``P`` (the fuzz lobe), ``Q``
+(the specular lobe under the fuzz and coat throughputs), ``S`` and ``M`` (the EON single-
+and multiple-scattering shapes under the specular, coat and fuzz, over pi) and ``C`` (the
+coat lobe, white, under the fuzz), so that per channel
+``f = z P + C + U(x) (s Q + x S + m(x) M)``. ``tests/models/test_openpbr.py`` checks them
+against ``openpbr_f``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .openpbr import EPS, FUJII_1, FUJII_2, GGX_ALBEDO_FIT
+
+
+@njit(cache=True)
+def _fresnel(c, ior):
+    g2 = ior * ior + c * c - 1.0
+    if g2 < 0.0:
+        return 1.0
+    g = math.sqrt(g2)
+    a = (g - c) / (g + c)
+    b = ((g + c) * c - 1.0) / ((g - c) * c + 1.0)
+    return 0.5 * a * a * (1.0 + b * b)
+
+
+@njit(cache=True)
+def _albedo_terms(k, x):
+    """``(A, B)`` of ``mx_ggx_dir_albedo_analytic`` from its per-alpha coefficients ``k`` (3, 4)."""
+    r0 = k[0, 0] + x * (k[1, 0] + x * k[2, 0])
+    r1 = k[0, 1] + x * (k[1, 1] + x * k[2, 1])
+    r2 = k[0, 2] + x * (k[1, 2] + x * k[2, 2])
+    r3 = k[0, 3] + x * (k[1, 3] + x * k[2, 3])
+    return min(max(r0 / r2, 0.0), 1.0), min(max(r1 / r3, 0.0), 1.0)
+
+
+def albedo_coefficients(alpha: float) -> np.ndarray:
+    """The constant, linear and quadratic coefficients in ``mu_o`` (3, 4) of the GGX albedo fit at ``alpha``."""
+    c = GGX_ALBEDO_FIT
+    y, y2 = alpha, alpha * alpha
+    return np.array([c[0] + c[2] * y + c[5] * y2, c[1] + c[3] * y + c[7] * y2, c[4] + c[6] * y + c[8] * y2])
+
+
+@njit(cache=True)
+def _lam(wx, wy, wz, c, s, ax2, ay2):
+    x, y = c * wx + s * wy, -s * wx + c * wy
+    z2 = max(wz * wz, 1e-300)
+    return 0.5 * (math.sqrt(1.0 + (ax2 * x * x + ay2 * y * y) / z2) - 1.0)
+
+
+@njit(cache=True)
+def _dielectric(wi, wo, h, n_l, n_v, v_h, ax, ay, c, s, ior, f0, f90, k):
+    """``(f, E(wo))`` of ``dielectric_reflection`` for one pair."""
+    hx, hy = c * h[0] + s * h[1], -s * h[0] + c * h[1]
+    denom = hx * hx / (ax * ax) + hy * hy / (ay * ay) + h[2] * h[2]
+    d = 1.0 / (math.pi * ax * ay * denom * denom)
+    ax2, ay2 = ax * ax, ay * ay
+    g2 = 1.0 / (1.0 + _lam(wi[0], wi[1], wi[2], c, s, ax2, ay2) + _lam(wo[0], wo[1], wo[2], c, s, ax2, ay2))
+    fresnel = _fresnel(v_h, ior)
+    a, b = _albedo_terms(k, n_v)
+    e_ss = a + b
+    comp = 1.0 + fresnel * (1.0 - e_ss) / e_ss
+    f = d * fresnel * g2 * comp / (4.0 * n_v * n_l)
+    comp_v = 1.0 + _fresnel(n_v, ior) * (1.0 - e_ss) / e_ss
+    return f, (f0 * a + f90 * b) * comp_v
+
+
+@njit(cache=True)
+def _fujii_angular(cos_theta):
+    """The roughness-free part ``gg`` of Fujii's directional albedo ``a (1 + roughness gg / pi)``."""
+    si = math.sqrt(max(0.0, 1.0 - cos_theta * cos_theta))
+    return si * (math.acos(min(max(cos_theta, -1.0), 1.0)) - si * cos_theta) \
+        + 2.0 * ((si / cos_theta) * (1.0 - si * si * si) - si) / 3.0
+
+
+#: Columns of the per-pair geometry (:func:`pair_geometry`).
+H0, H1, H2, N_L, N_V, V_H, ST, GG_L, GG_V, LTC0, LTC1, LTC2 = range(12)
+
+
+@njit(cache=True)
+def pair_geometry(wi, wo):
+    """The parameter-free quantities of each pair (N, 12), columns as named above: the half
+    vector, the clamped cosines and ``wo . h``, EON's ``s / t``, Fujii's angular terms and
+    ``wi`` in the LTC sheen's frame."""
+    n = wi.shape[0]
+    out = np.empty((n, 12))
+    for p in range(n):
+        l, v = wi[p], wo[p]
+        h0, h1, h2 = l[0] + v[0], l[1] + v[1], l[2] + v[2]
+        norm = max(math.sqrt(h0 * h0 + h1 * h1 + h2 * h2), 1e-300)
+        h0, h1, h2 = h0 / norm, h1 / norm, h2 / norm
+        n_l = min(max(l[2], EPS), 1.0)
+        n_v = min(max(v[2], EPS), 1.0)
+        st = l[0] * v[0] + l[1] * v[1] + l[2] * v[2] - n_l * n_v
+        if st > 0.0:
+            st = st / max(n_l, n_v)
+        xx, xy = v[0], v[1]
+        length = math.sqrt(xx * xx + xy * xy)
+        if length > 0.0:
+            xx, xy = xx / length, xy / length
+        else:
+            xx, xy = 1.0, 0.0
+        out[p, H0], out[p, H1], out[p, H2] = h0, h1, h2
+        out[p, N_L], out[p, N_V] = n_l, n_v
+        out[p, V_H] = min(max(v[0] * h0 + v[1] * h1 + v[2] * h2, EPS), 1.0)
+        out[p, ST] = st
+        out[p, GG_L], out[p, GG_V] = _fujii_angular(n_l), _fujii_angular(n_v)
+        out[p, LTC0], out[p, LTC1], out[p, LTC2] = l[0] * xx + l[1] * xy, -l[0] * xy + l[1] * xx, l[2]
+    return out
+
+
+@njit(cache=True)
+def _zeltner(n_v, n_l, w0, w1, w2, y):
+    """``(f, E(mu_o))`` of ``zeltner_sheen`` for one pair (``w`` the light direction in the LTC frame)."""
+    x = n_v
+    a_inv = (2.58126 * x + 0.813703 * y) * y / (1.0 + 0.310327 * x * x + 2.60994 * x * y)
+    b_inv = math.sqrt(max(1.0 - x, 0.0)) * (y - 1.0) * y ** 3 / (0.0000254053 + 1.71228 * x - 1.71506 * x * y
+                                                                  + 1.34174 * y * y)
+    wx, wy = a_inv * w0 + b_inv * w2, a_inv * w1
+    len2 = wx * wx + wy * wy + w2 * w2
+    q = a_inv / len2
+    d = max(w2, 0.0) / math.pi * q * q
+    s = y * (0.0206607 + 1.58491 * y) / (0.0379424 + y * (1.32227 + y))
+    m = y * (-0.193854 + y * (-1.14885 + y * (1.7932 - 0.95943 * y * y))) / (0.046391 + y)
+    o = y * (0.000654023 + (-0.0207818 + 0.119681 * y) * y) / (1.26264 + y * (-1.92021 + y))
+    t = (n_v - m) / s
+    albedo = math.exp(-0.5 * t * t) / (s * math.sqrt(2.0 * math.pi)) + o
+    return albedo * d / n_l, albedo
+
+
+@njit(cache=True)
+def _columns(wi, wo, geo, spec, k_spec, coat, k_coat, rho, fuzz, out_b, out_c):
+    n = wi.shape[0]
+    s_ax, s_ay, s_c, s_s, s_ior, s_f0, s_f90 = spec[0], spec[1], spec[2], spec[3], spec[4], spec[5], spec[6]
+    cw, c_ax, c_ay, c_c, c_s, c_ior, c_f0, c_f90 = coat[0], coat[1], coat[2], coat[3], coat[4], coat[5], coat[6], coat[7]
+    fw, fr = fuzz[0], fuzz[1]
+    a = 1.0 / (1.0 + FUJII_1 * rho)
+    e_avg = a * (1.0 + FUJII_2 * rho)
+    for p in range(n):
+        l, v, g = wi[p], wo[p], geo[p]
+        h = g[H0:H2 + 1]
+        n_l, n_v, v_h = g[N_L], g[N_V], g[V_H]
+        f_spec, e_spec = _dielectric(l, v, h, n_l, n_v, v_h, s_ax, s_ay, s_c, s_s, s_ior, s_f0, s_f90, k_spec)
+        # EON: the single-scattering lobe per unit albedo and the multiple-scattering shape
+        single = a * (1.0 + rho * g[ST])
+        e_l, e_v = a * (1.0 + rho * g[GG_L] / math.pi), a * (1.0 + rho * g[GG_V] / math.pi)
+        multi = max(EPS, 1.0 - e_v) * max(EPS, 1.0 - e_l) / max(EPS, 1.0 - e_avg)
+        t_coat, f_coat = 1.0, 0.0
+        if cw > 0.0:
+            f_coat, e_coat = _dielectric(l, v, h, n_l, n_v, v_h, c_ax, c_ay, c_c, c_s, c_ior, c_f0, c_f90, k_coat)
+            t_coat = 1.0 - cw * e_coat
+        t_fuzz, f_fuzz = 1.0, 0.0
+        if fw > 0.0:
+            f_fuzz, e_fuzz = _zeltner(n_v, n_l, g[LTC0], g[LTC1], g[LTC2], fr)
+            t_fuzz = 1.0 - fw * e_fuzz
+        under = t_fuzz * t_coat
+        spread = under * (1.0 - e_spec) / math.pi
+        out_b[p, 0] = f_fuzz
+        out_b[p, 1] = under * f_spec
+        out_b[p, 2] = spread * single
+        out_b[p, 3] = spread * multi
+        out_c[p] = t_fuzz * cw * f_coat
+    return e_avg
+
+
+def _lobe(alpha_x: float, alpha_y: float, rotation: float, ior: float) -> np.ndarray:
+    f0 = ((ior - 1.0) / (ior + 1.0)) ** 2
+    return np.array([alpha_x, alpha_y, np.cos(rotation), np.sin(rotation), ior, f0, 0.0 if ior == 1.0 else 1.0])
+
+
+def columns(wi: np.ndarray, wo: np.ndarray, specular: tuple, coat: tuple | None, diffuse_roughness: float,
+            fuzz: tuple, out: tuple[np.ndarray, np.ndarray] | None = None,
+            geometry: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(B, C, E_avg)``: the columns ``P, Q, S, M`` (N, 4), the coat lobe ``C`` (N,) and EON's
+    average albedo. ``specular`` and ``coat`` are ``(alpha_x, alpha_y, rotation, ior)`` (the
+    coat with its weight first; None for none), ``fuzz`` is ``(weight, roughness)``; the
+    pairs (N, 3) float64 C-contiguous, in the upper hemisphere; ``out`` (B, C) to fill;
+    ``geometry`` their :func:`pair_geometry` (computed when not given)."""
+    spec = _lobe(*specular)
+    k_spec = albedo_coefficients(float(np.sqrt(specular[0] * specular[1])))
+    if coat is None:
+        coat_v, k_coat = np.zeros(8), k_spec
+    else:
+        coat_v = np.concatenate([[coat[0]], _lobe(*coat[1:])])
+        k_coat = albedo_coefficients(float(np.sqrt(coat[1] * coat[2])))
+    out_b, out_c = out if out is not None else (np.empty((len(wi), 4)), np.empty(len(wi)))
+    fuzz_v = np.array([fuzz[0], min(max(float(fuzz[1]), 0.01), 1.0)])
+    geometry = pair_geometry(wi, wo) if geometry is None else geometry
+    e_avg = _columns(wi, wo, geometry, spec, k_spec, coat_v, k_coat, float(diffuse_roughness), fuzz_v, out_b, out_c)
+    return out_b, out_c, float(e_avg)
