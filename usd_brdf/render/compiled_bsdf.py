@@ -38,7 +38,9 @@ ROUGHNESS_MIN = 0.001      # models.preview.ROUGHNESS_MIN
 INV_PI = 1.0 / np.pi
 TWO_PI = 2.0 * np.pi
 
-_opts = dict(cache=True, nogil=True, error_model="numpy")
+# No reference counting (_nrt=False): these functions allocate nothing, and numba's atomic
+# increments of every array passed between them cost ~20x the arithmetic of a Lambert value.
+_opts = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
 
 
 # --- microfacet pieces ------------------------------------------------------------------
@@ -100,7 +102,7 @@ def _rotate(x, y, angle):
     return c * x - s * y, s * x + c * y
 
 
-@njit(**_opts)
+@njit(inline="always", **_opts)
 def _sampler_node(ts, s, wox, woy, woz):
     """table.sampling.TableSampler._node: the outgoing node and the azimuth to rotate by."""
     ints = ts[0]
@@ -115,7 +117,7 @@ def _sampler_node(ts, s, wox, woy, woz):
     return it * n_po + ip, 0.0
 
 
-@njit(**_opts)
+@njit(inline="always", **_opts)
 def table_sample(ts, s, wox, woy, woz, u1, u2):
     """TableSampler.sample for one ``wo``: a local direction (possibly below the horizon)."""
     ints, f64, cell = ts[0], ts[1], ts[2]
@@ -154,7 +156,7 @@ def table_sample(ts, s, wox, woy, woz, u1, u2):
     return x, y, z
 
 
-@njit(**_opts)
+@njit(inline="always", **_opts)
 def table_pdf(ts, s, ix, iy, iz, wox, woy, woz):
     """TableSampler.pdf for one pair; 0 below the horizon."""
     if iz <= 0.0:
@@ -178,7 +180,7 @@ def table_pdf(ts, s, ix, iy, iz, wox, woy, woz):
 # --- GGX visible normals ----------------------------------------------------------------
 
 
-@njit(**_opts)
+@njit(inline="always", **_opts)
 def ggx_sample(wox, woy, woz, ax, ay, u1, u2):
     """GgxLobe.sample: reflect ``wo`` about a GGX visible normal (Heitz 2018)."""
     if not woz > 0.0:
@@ -210,7 +212,7 @@ def ggx_sample(wox, woy, woz, ax, ay, u1, u2):
     return 2.0 * d * hx - wox, 2.0 * d * hy - woy, 2.0 * d * hz - woz
 
 
-@njit(**_opts)
+@njit(inline="always", **_opts)
 def ggx_pdf(ix, iy, iz, ox, oy, oz, ax, ay):
     """GgxLobe.pdf: G1(wo) D(h) / (4 cos(theta_o))."""
     hx, hy, hz = ix + ox, iy + oy, iz + oz
@@ -225,7 +227,7 @@ def ggx_pdf(ix, iy, iz, ox, oy, oz, ax, ay):
 # --- one material ------------------------------------------------------------------------
 
 
-@njit(**_opts)
+@njit(inline="always", **_opts)
 def _component(kind, par, ix, iy, iz, ox, oy, oz, tex, k, out, q):
     """Adds component ``kind``'s ``f`` (both directions above the horizon) into ``out[q]``."""
     if kind == COMP_LAMBERT:
@@ -273,7 +275,7 @@ def _component(kind, par, ix, iy, iz, ox, oy, oz, tex, k, out, q):
                 out[q, c] += tex[k, c] * white + sp
 
 
-@njit(**_opts)
+@njit(inline="always", **_opts)
 def bsdf_eval(mat, m, ix, iy, iz, ox, oy, oz, tex, k, out, q):
     """``out[q]`` = material ``m``'s ``f(wi, wo)`` (Bsdf.eval; 0 where either is below the horizon)
     for materials of analytic components (``eval_compiled``); ``tex[k]``: the hit's texture colour."""
@@ -295,7 +297,7 @@ def bsdf_eval(mat, m, ix, iy, iz, ox, oy, oz, tex, k, out, q):
             out[q, c] = max(r * matrix[m, c, 0] + g * matrix[m, c, 1] + b * matrix[m, c, 2], 0.0)
 
 
-@njit(**_opts)
+@njit(inline="always", **_opts)
 def _lobe_pdf(kind, par, tab, ix, iy, iz, ox, oy, oz):
     if kind == LOBE_COSINE:
         return max(iz, 0.0) * INV_PI
@@ -307,7 +309,7 @@ def _lobe_pdf(kind, par, tab, ix, iy, iz, ox, oy, oz):
     return table_pdf(tab, int(par[3]), ix, iy, iz, ox, oy, oz)
 
 
-@njit(**_opts)
+@njit(inline="always", **_opts)
 def bsdf_pdf(mat, tab, m, ix, iy, iz, ox, oy, oz):
     """Bsdf.pdf: the lobe mixture's density per steradian of ``wi`` given ``wo``."""
     lobe_kind, lobe_w, lobe_par, n_lobes = mat[5], mat[6], mat[7], mat[8]
@@ -317,7 +319,7 @@ def bsdf_pdf(mat, tab, m, ix, iy, iz, ox, oy, oz):
     return total if (iz > 0.0 and oz > 0.0) else 0.0
 
 
-@njit(**_opts)
+@njit(inline="always", **_opts)
 def bsdf_sample(mat, tab, m, ox, oy, oz, u_lobe, u1, u2):
     """Bsdf.sample: ``(wi_x, wi_y, wi_z, pdf, valid)`` (pdf 0 when not valid)."""
     lobe_kind, lobe_w, lobe_par, n_lobes = mat[5], mat[6], mat[7], mat[8]

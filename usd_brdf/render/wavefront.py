@@ -36,22 +36,23 @@ from .environment import lookup_one, sample_one
 from .path import FAR, RR_DEPTH, bounce_uniforms
 
 MAX_CANDIDATES = rng.MAX_CANDIDATES
+_opts = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)     # see compiled_bsdf: nothing allocates
 
 
-@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+@njit(inline="always", **_opts)
 def _power(a, b):
     a2, b2 = a * a, b * b
     return a2 / max(a2 + b2, 1e-300) if a2 > 0.0 else 0.0
 
 
-@njit(inline="always", cache=True, nogil=True, error_model="numpy")
+@njit(inline="always", **_opts)
 def _to_local(frame, k, x, y, z):
     return (frame[k, 0, 0] * x + frame[k, 0, 1] * y + frame[k, 0, 2] * z,
             frame[k, 1, 0] * x + frame[k, 1, 1] * y + frame[k, 1, 2] * z,
             frame[k, 2, 0] * x + frame[k, 2, 1] * y + frame[k, 2, 2] * z)
 
 
-@njit(inline="always", cache=True, nogil=True, error_model="numpy")
+@njit(inline="always", **_opts)
 def _to_world(frame, k, x, y, z):
     return (frame[k, 0, 0] * x + frame[k, 1, 0] * y + frame[k, 2, 0] * z,
             frame[k, 0, 1] * x + frame[k, 1, 1] * y + frame[k, 2, 1] * z,
@@ -61,7 +62,7 @@ def _to_world(frame, k, x, y, z):
 MODE_NONE, MODE_RIS, MODE_NEE = 0, 1, 2
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**_opts)
 def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, wo, mats, u, light_ix,
                   pre_wi, pre_dist, pre_li, pre_pdf, s_wi, s_ww, s_le, s_pl, s_pb, s_need, s_dist, mode):
     """Phase 1 of a vertex: every direction whose BSDF value the estimator needs, in slots.
@@ -141,7 +142,7 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
             s_pb[k, 1] = bsdf_pdf(mat, tab, m, a, b, cz, ox, oy, oz)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(**_opts)
 def eval_slots(mat, compiled, mats, s_wi, wo, tex, s_need, s_f):
     """Phase 2 for materials of analytic components: ``s_f`` (1/sr, no cosine) of every needed slot."""
     for k in range(len(mats)):
@@ -154,18 +155,15 @@ def eval_slots(mat, compiled, mats, s_wi, wo, tex, s_need, s_f):
                           tex, k, s_f[k], j)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def finish_vertex(candidates, n_lights, offset, light_delta, p, ng, u, light_ix, mode,
+@njit(**_opts)
+def finish_vertex(candidates, n_lights, offset, light_delta, p, ng, u, light_ix, mode, order, w, target,
                   s_wi, s_ww, s_le, s_pl, s_pb, s_need, s_dist, s_f,
                   contrib, shadow_o, shadow_d, shadow_t, has_shadow, new_d, new_pdf, factor, ok):
     """Phase 3: the continuation's ``f cos / pdf``, and the NEE contribution (no path throughput,
-    unshadowed) with its shadow ray: the resampled candidate kept with probability proportional
+    unshadowed) with its shadow ray (``order``, ``w``, ``target``: scratch of ``2 max(candidates, 1)``):
+    the resampled candidate kept with probability proportional
     to ``mean_RGB(f Le) cos / (m p_dome + m p_bsdf)`` (candidates in the order dome 0..m-1,
     BSDF 0..m-1), or the light sample weighted by the power heuristic (1 for delta lights)."""
-    n_c = 2 * max(candidates, 1)
-    order = np.empty(n_c, np.int64)
-    w = np.zeros(n_c)
-    target = np.zeros(n_c)
     for j in range(candidates):
         order[j] = 1 + j
         order[candidates + j] = candidates + j
@@ -294,7 +292,9 @@ def vertex(tracer, packed, p, frame, ng, wo, mats, uv, u, candidates):
     contrib, shadow_o, shadow_d = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
     shadow_t, has = np.empty(n), np.empty(n, bool)
     new_d, new_pdf, factor, ok = np.empty((n, 3)), np.empty(n), np.empty((n, 3)), np.empty(n, bool)
-    finish_vertex(candidates, n_lights, tracer.offset, delta, p, ng, u, light_ix, mode, s_wi, s_ww, s_le, s_pl, s_pb,
+    n_c = 2 * max(candidates, 1)
+    finish_vertex(candidates, n_lights, tracer.offset, delta, p, ng, u, light_ix, mode, np.zeros(n_c, np.int64),
+                  np.zeros(n_c), np.zeros(n_c), s_wi, s_ww, s_le, s_pl, s_pb,
                   s_need, s_dist, s_f, contrib, shadow_o, shadow_d, shadow_t, has, new_d, new_pdf, factor, ok)
     idx = np.nonzero(has)[0]
     if len(idx):
