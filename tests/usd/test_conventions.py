@@ -171,17 +171,24 @@ print(json.dumps(found))
 
 @pytest.mark.parametrize("env", [False, True], ids=["without-env", "with-env"])
 def test_usd_validation_finds_no_error_on_the_measured_shader(asset, env):
-    """UsdValidation in a fresh process, with `usd-brdf env` in effect or nothing at all: the
-    measured shader is known either way (it declares its own definition). The errors left
-    are usd-core's: it ships no Sdr parser for MDL and no MaterialX Sdr plugin, so the mdl
-    context's shader and the mtlx context's ND_ nodes are unknown here whatever the file
-    says (Omniverse's build, a USD built with MaterialX, know them); `usd-brdf validate`
-    reports those as notes."""
+    """Raw UsdValidation (every validator) in a fresh process, with `usd-brdf env` in effect or
+    nothing at all, on the asset, its usdz and a bound shot. The measured shader is known
+    either way (it declares its own definition). With the env, Sdr also knows the mtlx
+    context's ND_ nodes (usd_brdf.usd.sdr_mtlx's definitions, from MaterialX's data library),
+    their input types included: the one error left is MDL's, which no usd-core can clear (no
+    Sdr parser for MDL, and Python cannot add one). Without the env a usd-core process knows
+    no ND_ node (an info:id shader cannot carry its own definition): those errors stay, one
+    per node; `usd-brdf validate` registers the definitions and reports MDL's as a note."""
     found = json.loads(_python(CHECK, asset["root"] / "cotton.usda", asset["root"] / "cotton.usdz", asset["shot"],
                                env_shell=env))
     left = [f for f in found if not _unknown_here(f[1], f[2])]
     assert left == []
     assert [f for f in found if "'mdl'" in f[2]] and not [f for f in found if "MeasuredBrdf" in f[2]]
+    nd = [f for f in found if "shaderId 'ND_" in f[2]]
+    if env:
+        assert nd == [] and all(f[1] == "MissingSourceTypeInRegistry" and "'mdl'" in f[2] for f in found)
+    else:
+        assert len(nd) >= 3 * 7                         # at least 7 ND_ shaders in each of the 3 files
 
 
 def _unknown_here(name, message):

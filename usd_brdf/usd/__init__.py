@@ -106,7 +106,10 @@ def register() -> Path:
     The shader definition is found by the same filesystem discovery ``usd-brdf env``
     sets up (``Sdr.FsHelpersDiscoverShaderNodes`` on :func:`plugin_dir`'s ``shaders``),
     so Sdr sees the same node, source type ``''`` (UsdShade's parser of ``.usda``
-    definitions has none: it parses any source type), either way. Published shaders do
+    definitions has none: it parses any source type), either way; so are the interface
+    definitions of the MaterialX nodes the ``mtlx`` context authors
+    (:mod:`usd_brdf.usd.sdr_mtlx`, in ``shaders/materialx``), for each id this process's
+    Sdr does not know already. Published shaders do
     not depend on either: they name the asset's own copy of the definition
     (``info:usdBrdf:sourceAsset``, :data:`SOURCE_TYPE`).
     """
@@ -124,6 +127,9 @@ def register() -> Path:
                 registry.AddDiscoveryResult(result)
         if not registry.GetShaderNodeByIdentifier(SHADER_ID):
             raise UsdError(f"{shader_definition()}: Sdr found no shader {SHADER_ID} in it")
+    from .sdr_mtlx import register_definitions
+
+    register_definitions(registry)          # the mtlx context's ND_ nodes, where no usdMtlx defines them
     return folder
 
 

@@ -33,7 +33,7 @@ from . import UsdError
 
 SURFACE_ID = "ND_open_pbr_surface_surfaceshader"
 TINTED = ("base_color", "specular_color", "fuzz_color")
-USD_TYPES = {"float": "Float", "color3": "Color3f", "vector3": "Vector3f", "boolean": "Bool", "string": "String",
+USD_TYPES = {"float": "Float", "color3": "Color3f", "vector3": "Float3", "boolean": "Bool", "string": "String",
              "surfaceshader": "Token"}
 
 
