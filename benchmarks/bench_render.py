@@ -17,12 +17,26 @@ per worker), then the render timed. Reports each worker's start-up (cluster star
 scene load, first render), the warm render times, the speedup of N workers over one
 (warm, and cold: start-up included), and that the images are bit-identical to the
 threaded render. Run: ``python benchmarks/bench_render.py --workers 2 [--res 128] [--spp 512]``.
+
+Time to equal error (issue 20, item 7), in the same run: a Mitsuba 3 ``llvm_ad_rgb``
+reference of the same scene at ``--ref-spp`` (4096) is rendered once and cached under the
+system temp folder (``usd_brdf_bench_ref/``, keyed by the probe's bytes, resolution, spp
+and depth). Each renderer (ours, ``scalar_rgb``, ``llvm_ad_rgb``) renders at ``spp / 4``
+and ``spp``; its RMSE against the reference is taken over the pixels that see geometry
+(the sky excluded, as :mod:`bench_variance`), with the reference's own variance
+(``c_llvm / ref_spp``) subtracted from the MSE. Under the 1/spp law ``MSE = c / spp``
+each renderer's ``c`` is the mean of ``MSE * spp`` over its two renders (both are
+reported, so the law can be checked) and its time per sample per pixel is taken from the
+``spp`` render; the time to reach our MSE at ``spp`` is then ``(c / MSE_ours) * t_per_spp``
+(interpolated or extrapolated by that law), and the ratios are ours over theirs.
+``--kernel numpy`` times the numpy reference path instead of the compiled wavefront.
 """
 
 from __future__ import annotations
 
 import argparse
 import cProfile
+import hashlib
 import json
 import os
 import pstats
@@ -42,6 +56,8 @@ from usd_brdf.render.tracer import RenderSettings, Tracer
 REPO = Path(__file__).resolve().parents[1]
 PROBE = REPO / "tests" / "data" / "hdri" / "city.exr"     # CC0, tests/data/README.md
 DEPTH = 6
+REF_SPP = 4096
+REF_SEED = 7919            # the reference's seed: independent of the measured renders (seed 0)
 
 
 def raw_embree_rays_per_s(tracer: Tracer, threads: int, n: int = 1_000_000) -> float:
@@ -68,6 +84,106 @@ def profile_shares(tracer: Tracer, settings: RenderSettings, top: int = 8) -> di
     total = max(stats.total_tt, 1e-9)
     rows = sorted(((v[2], f"{Path(k[0]).name}:{k[2]}") for k, v in stats.stats.items()), reverse=True)[:top]
     return {name: round(tt / total, 3) for tt, name in rows}
+
+
+def reference(plain: Path, res: int, ref_spp: int):
+    """The ``llvm_ad_rgb`` reference ``(res, res, 3)`` at ``ref_spp`` (cached in the temp folder), or None."""
+    key = hashlib.sha256(plain.read_bytes() + f"{res} {ref_spp} {DEPTH} {REF_SEED}".encode()).hexdigest()[:20]
+    cache = Path(tempfile.gettempdir()) / "usd_brdf_bench_ref" / f"xval-{key}.npy"
+    if cache.exists():
+        return np.load(cache), 0.0
+    try:
+        import mitsuba as mi
+
+        mi.set_variant("llvm_ad_rgb")
+    except (ImportError, AttributeError) as exc:
+        print(f"bench_render: no llvm_ad_rgb reference: {exc}", file=sys.stderr)
+        return None, 0.0
+    start = time.perf_counter()
+    image = np.array(mi.render(crossval.mitsuba_scene(plain, res, res, ref_spp, DEPTH), spp=ref_spp, seed=REF_SEED),
+                     dtype=np.float64)[..., :3]
+    seconds = time.perf_counter() - start
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    partial = cache.with_suffix(f".{os.getpid()}.npy")
+    np.save(partial, image)
+    os.replace(partial, cache)
+    return image, seconds
+
+
+def geometry_mask(tracer: Tracer, res: int) -> np.ndarray:
+    """``(H, W)`` True where the ray through the pixel centre hits geometry."""
+    pix = np.arange(res * res)
+    o, d, _ = tracer.scene.camera.rays(pix % res + 0.5, pix // res + 0.5, res, res)
+    return (tracer._intersect(o, d)[1] >= 0).reshape(res, res)
+
+
+def error_curve(render, levels, ref: np.ndarray, mask: np.ndarray) -> list[dict]:
+    """``render(spp) -> image`` timed at each spp of ``levels``, with its MSE against ``ref``
+    over ``mask`` (RGB mean)."""
+    out = []
+    for spp in levels:
+        start = time.perf_counter()
+        image = render(spp)
+        seconds = time.perf_counter() - start
+        mse = float(np.mean(((image[..., :3] - ref) ** 2).mean(axis=-1)[mask]))
+        out.append({"spp": spp, "seconds": seconds, "mse": mse})
+    return out
+
+
+def equal_error(curves: dict, ref_spp: int) -> dict:
+    """Time to equal error under the 1/spp law (module docstring), from ``curves`` by renderer."""
+    llvm = curves.get("llvm_ad_rgb")
+    ref_var = (float(np.mean([c["mse"] / (1.0 / c["spp"] + 1.0 / ref_spp) for c in llvm])) / ref_spp
+               if llvm else 0.0)
+    fits = {}
+    for name, curve in curves.items():
+        consts = [max(c["mse"] - ref_var, 1e-300) * c["spp"] for c in curve]
+        top = curve[-1]
+        fits[name] = {"c_per_level": [round(k, 6) for k in consts], "c": float(np.mean(consts)),
+                      "s_per_spp": top["seconds"] / top["spp"],
+                      "rmse_per_level": [round(float(np.sqrt(max(c["mse"] - ref_var, 0.0))), 6) for c in curve],
+                      "seconds_per_level": [round(c["seconds"], 3) for c in curve]}
+    ours = curves["ours"][-1]
+    target = max(ours["mse"] - ref_var, 1e-300)
+    out = {"law": "MSE = c / spp (c: mean of MSE*spp over spp/4 and spp; reference variance subtracted)",
+           "target_rmse": round(float(np.sqrt(target)), 6), "reference_variance": ref_var}
+    for name, fit in fits.items():
+        spp_needed = fit["c"] / target
+        fit["spp_to_target"] = round(spp_needed, 1)
+        fit["seconds_to_target"] = round(spp_needed * fit["s_per_spp"], 3)
+        fit["s_per_spp"] = round(fit["s_per_spp"], 5)
+        fit["c"] = round(fit["c"], 6)
+        out[name] = fit
+    for name in fits:
+        if name != "ours":
+            out[f"ratio_to_{name}"] = round(fits["ours"]["seconds_to_target"] / fits[name]["seconds_to_target"], 2)
+    return out
+
+
+def time_to_equal_error(tracer: Tracer, plain: Path, res: int, spp: int, ref_spp: int, kernel: str) -> dict:
+    """Renders of ours and of both Mitsuba variants at spp / 4 and spp against the cached reference."""
+    ref, ref_seconds = reference(plain, res, ref_spp)
+    if ref is None:
+        return {}
+    mask = geometry_mask(tracer, res)
+    levels = sorted({max(spp // 4, 1), spp})
+    threads = os.cpu_count() or 1
+    curves = {"ours": error_curve(lambda n: render_scene(tracer, RenderSettings(res, res, n, 0, DEPTH, threads,
+                                                                               kernel=kernel)), levels, ref, mask)}
+    import mitsuba as mi
+
+    for variant in ("scalar_rgb", "llvm_ad_rgb"):
+        try:
+            mi.set_variant(variant)
+            scene = crossval.mitsuba_scene(plain, res, res, spp, DEPTH)
+            np.array(mi.render(scene, spp=4))                        # warm-up (the LLVM JIT compiles here)
+            curves[variant] = error_curve(lambda n: np.array(mi.render(scene, spp=n, seed=0), dtype=np.float64),
+                                          levels, ref, mask)
+        except Exception as exc:                                     # a variant that cannot run here
+            print(f"bench_render: mitsuba {variant} unavailable: {exc}", file=sys.stderr)
+    out = equal_error(curves, ref_spp)
+    out.update(reference_spp=ref_spp, reference_render_s=round(ref_seconds, 1), geometry_pixels=int(mask.sum()))
+    return out
 
 
 def mitsuba_times(plain: Path, res: int, spp: int) -> dict:
@@ -137,6 +253,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--res", type=int, default=256)
     parser.add_argument("--spp", type=int, default=64)
     parser.add_argument("--markdown", action="store_true")
+    parser.add_argument("--ref-spp", type=int, default=REF_SPP, help="spp of the llvm_ad_rgb reference (cached)")
+    parser.add_argument("--kernel", default="numba", choices=("numba", "numpy"), help="our per-vertex code")
+    parser.add_argument("--no-equal-error", action="store_true", help="skip the time-to-equal-error renders")
     parser.add_argument("--workers", type=int, help="measure scale-out: 1 single-thread Dask worker against N")
     args = parser.parse_args(argv)
     if args.workers:
@@ -156,8 +275,10 @@ def main(argv: list[str] | None = None) -> int:
         start = time.perf_counter()
         tracer = Tracer(load_scene(scene_path, overrides=crossval.models(), working_space="Linear Rec.709 (sRGB)"))
         t_load = time.perf_counter() - start
-        settings = RenderSettings(args.res, args.res, args.spp, 0, DEPTH, threads)
-        render_scene(tracer, RenderSettings(32, 32, 4, 0, DEPTH, threads))         # compile the kernels
+        settings = RenderSettings(args.res, args.res, args.spp, 0, DEPTH, threads, kernel=args.kernel)
+        start = time.perf_counter()
+        render_scene(tracer, RenderSettings(32, 32, 4, 0, DEPTH, threads, kernel=args.kernel))   # compile the kernels
+        t_first = time.perf_counter() - start
         tracer.stats.update(rays=0, shadow_rays=0, paths=0)
         start = time.perf_counter()
         ours = render_scene(tracer, settings).astype(np.float64)
@@ -166,10 +287,13 @@ def main(argv: list[str] | None = None) -> int:
         theirs = mitsuba_times(plain, args.res, args.spp)
         raw = raw_embree_rays_per_s(tracer, threads)
         shares = profile_shares(tracer, settings)
+        equal = {} if args.no_equal_error else time_to_equal_error(tracer, plain, args.res, args.spp, args.ref_spp,
+                                                                   args.kernel)
     samples = args.res * args.res * args.spp
     vertices = stats["rays"]
     result = {
-        "res": args.res, "spp": args.spp, "max_depth": DEPTH, "threads": threads,
+        "res": args.res, "spp": args.spp, "max_depth": DEPTH, "threads": threads, "kernel": tracer.kernel_for(settings),
+        "first_render_s": round(t_first, 2), "load": os.getloadavg()[0],
         "usd_brdf_load_s": round(t_load, 2), "usd_brdf_render_s": round(t_ours, 2),
         "usd_brdf_samples_per_s": round(samples / t_ours),
         "path_vertices_per_s": round(vertices / t_ours), "shadow_rays_per_s": round(stats["shadow_rays"] / t_ours),
@@ -177,6 +301,7 @@ def main(argv: list[str] | None = None) -> int:
         "vertex_share_of_raw_embree": round(vertices / t_ours / raw, 3),
         "rays_per_path": round((stats["rays"] + stats["shadow_rays"]) / max(stats["paths"], 1), 2),
         "profile_share": shares,
+        "equal_error": equal,
     }
     for variant, (seconds, image) in theirs.items():
         result[f"mitsuba_{variant}_s"] = round(seconds, 2)
@@ -189,6 +314,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| usd_brdf ({threads} threads) | {t_ours:.2f} | {samples / t_ours:,.0f} | 1 |")
         for variant, (seconds, _) in theirs.items():
             print(f"| Mitsuba 3 {variant} | {seconds:.2f} | {samples / seconds:,.0f} | {t_ours / seconds:.2f} |")
+        if equal:
+            print(f"\ntime to RMSE {equal['target_rmse']} (1/spp law)\n\n| renderer | RMSE at spp/4, spp | "
+                  "MSE*spp | s to target | ours / it |\n|---|---|---|---|---|")
+            for name in ("ours", "scalar_rgb", "llvm_ad_rgb"):
+                if name in equal:
+                    e = equal[name]
+                    print(f"| {name} | {e['rmse_per_level']} | {e['c_per_level']} | {e['seconds_to_target']} | "
+                          f"{equal.get(f'ratio_to_{name}', 1)} |")
     return 0
 
 
