@@ -61,6 +61,18 @@ def test_the_same_seed_writes_the_same_pixels(capsys, tmp_path, scene):
     assert np.array_equal(a, b)
 
 
+def test_the_numpy_reference_kernel_writes_the_same_pixels_to_float_rounding(capsys, tmp_path, scene):
+    import OpenImageIO as oiio
+
+    for kernel in ("numba", "numpy"):
+        assert run_cli(capsys, "render", scene, "--out", tmp_path / f"{kernel}.exr", "--res", "16", "12",
+                       "--spp", "4", "--kernel", kernel)[0] == EXIT_OK
+    a = oiio.ImageBuf(str(tmp_path / "numba.exr")).get_pixels(oiio.FLOAT)
+    b = oiio.ImageBuf(str(tmp_path / "numpy.exr")).get_pixels(oiio.FLOAT)
+    assert a.max() > 0.0
+    np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6 * float(b.max()))
+
+
 @pytest.mark.parametrize("args, message", [
     (["--res", "0", "10"], "--res: expected 1..16384"),
     (["--spp", "0"], "--spp: expected >= 1"),

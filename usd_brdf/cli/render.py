@@ -48,7 +48,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     width, height = args.res
     settings = RenderSettings(width, height, args.spp, args.seed, args.max_depth, args.threads or os.cpu_count() or 1,
-                              sampler=args.sampler)
+                              sampler=args.sampler, kernel=args.kernel)
     with StopOnSignals() as stop:
         result = render_to_file(args.scene, args.out, settings, camera=args.camera, overrides=_overrides(args.model),
                                 aovs=[a for a in (args.aov or "").split(",") if a], ocio=args.ocio,
@@ -80,6 +80,9 @@ def add(sub) -> None:
     r.add_argument("--sampler", choices=("zsobol", "independent"), default="zsobol",
                    help="sample stream: zsobol (Owen-scrambled Sobol', default) or independent (a hash per number)")
     r.add_argument("--max-depth", type=at_least(0), default=8, help="maximum path length in bounces (default 8)")
+    r.add_argument("--kernel", choices=("numba", "numpy"), default="numba",
+                   help="per-vertex code: numba (the compiled wavefront, default) or numpy (the readable "
+                        "reference path; the same image to float rounding, several times slower)")
     r.add_argument("--confine", action="append", metavar="DIR",
                    help="read only files under DIR (repeatable): the scene, its layers, payloads, tables and "
                         "textures; anything else is refused before it is opened (default: no restriction)")
