@@ -150,6 +150,11 @@ def _shuffled_index(morton, log2_spp, n_digits, pair_key, perms):
 def _zsobol(seed_key, pixel, sample, width, log2_spp, n_digits, dim0, k, c, perms, out):
     scale = 1.0 / 4294967296.0
     golden = np.uint64(0x9E3779B97F4A7C15)
+    low32 = np.uint64(0xFFFFFFFF)
+    pair0 = dim0 // 2
+    keys = np.empty((dim0 + k + 1) // 2 - pair0, np.uint64)          # per pair: independent of the pixel
+    for q in range(len(keys)):
+        keys[q] = _mix64(seed_key ^ (np.uint64(pair0 + q + 1) * golden))
     for i in range(len(pixel)):
         px = np.uint64(pixel[i] % width)
         py = np.uint64(pixel[i] // width)
@@ -158,14 +163,17 @@ def _zsobol(seed_key, pixel, sample, width, log2_spp, n_digits, dim0, k, c, perm
         while j < k:
             dim = dim0 + j
             pair = dim // 2
-            pair_key = _mix64(seed_key ^ (np.uint64(pair + 1) * golden))
+            pair_key = keys[pair - pair0]
             index = _shuffled_index(morton, log2_spp, n_digits, pair_key, perms)
             # Index bits above 32 (a pixel's block lies below them) pick the scramble: pixels
             # 2^32 points apart get different points although 32-bit matrices ignore those bits.
             scramble = _mix64(pair_key + golden * (np.uint64(1) + (index >> np.uint64(32))))
             comp = dim - 2 * pair
             while comp < 2 and j < k:
-                bits = _sobol_bits(c, comp, index)
+                if comp == 0 and index <= low32:
+                    bits = _reverse32(index)                 # dimension 0's matrix is the bit reversal
+                else:
+                    bits = _sobol_bits(c, comp, index)
                 seed = scramble if comp == 0 else scramble >> np.uint64(32)
                 out[i, j] = owen_scramble(bits, seed) * scale
                 comp += 1
