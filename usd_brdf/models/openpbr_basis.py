@@ -197,3 +197,97 @@ def columns(wi: np.ndarray, wo: np.ndarray, specular: tuple, coat: tuple | None,
     geometry = pair_geometry(wi, wo) if geometry is None else geometry
     e_avg = _columns(wi, wo, geometry, spec, k_spec, coat_v, k_coat, float(diffuse_roughness), fuzz_v, out_b, out_c)
     return out_b, out_c, float(e_avg)
+
+
+@njit(cache=True)
+def _dielectric_lobe(wi, wo, geo, lobe, k, out):
+    """``out[:, 0]`` the lobe ``f``, ``out[:, 1]`` its throughput albedo ``E(wo)`` (:func:`_dielectric`)."""
+    for p in range(wi.shape[0]):
+        g = geo[p]
+        out[p, 0], out[p, 1] = _dielectric(wi[p], wo[p], g[H0:H2 + 1], g[N_L], g[N_V], g[V_H], lobe[0], lobe[1],
+                                           lobe[2], lobe[3], lobe[4], lobe[5], lobe[6], k)
+
+
+@njit(cache=True)
+def _eon_lobe(geo, rho, out):
+    """``out[:, 0]`` EON's single-scattering lobe per unit albedo, ``out[:, 1]`` its multiple-scattering shape."""
+    a = 1.0 / (1.0 + FUJII_1 * rho)
+    e_avg = a * (1.0 + FUJII_2 * rho)
+    for p in range(geo.shape[0]):
+        g = geo[p]
+        out[p, 0] = a * (1.0 + rho * g[ST])
+        e_l, e_v = a * (1.0 + rho * g[GG_L] / math.pi), a * (1.0 + rho * g[GG_V] / math.pi)
+        out[p, 1] = max(EPS, 1.0 - e_v) * max(EPS, 1.0 - e_l) / max(EPS, 1.0 - e_avg)
+
+
+@njit(cache=True)
+def _fuzz_lobe(geo, roughness, out):
+    """``out[:, 0]`` the sheen ``f``, ``out[:, 1]`` its albedo ``E(mu_o)`` (:func:`_zeltner`)."""
+    for p in range(geo.shape[0]):
+        g = geo[p]
+        out[p, 0], out[p, 1] = _zeltner(g[N_V], g[N_L], g[LTC0], g[LTC1], g[LTC2], roughness)
+
+
+@njit(cache=True)
+def _assemble(spec, eon, fuzz, fuzz_weight, coat, coat_weight, out_b, out_c):
+    """The columns of :func:`columns` from the lobes (``fuzz``/``coat`` unused at weight 0)."""
+    for p in range(spec.shape[0]):
+        t_coat, f_coat = 1.0, 0.0
+        if coat_weight > 0.0:
+            f_coat, t_coat = coat[p, 0], 1.0 - coat_weight * coat[p, 1]
+        t_fuzz, f_fuzz = 1.0, 0.0
+        if fuzz_weight > 0.0:
+            f_fuzz, t_fuzz = fuzz[p, 0], 1.0 - fuzz_weight * fuzz[p, 1]
+        under = t_fuzz * t_coat
+        spread = under * (1.0 - spec[p, 1]) / math.pi
+        out_b[p, 0] = f_fuzz
+        out_b[p, 1] = under * spec[p, 0]
+        out_b[p, 2] = spread * eon[p, 0]
+        out_b[p, 3] = spread * eon[p, 1]
+        out_c[p] = t_fuzz * coat_weight * f_coat
+
+
+class Lobes:
+    """:func:`columns` on fixed pairs, each lobe's arrays kept by its own parameters: a fit's
+    finite differences in one shape parameter recompute only the lobe it changes (the fuzz
+    weight and the coat colour none)."""
+
+    LIMIT = 96
+
+    def __init__(self, wi: np.ndarray, wo: np.ndarray):
+        self.wi = np.ascontiguousarray(wi, dtype=np.float64)
+        self.wo = np.ascontiguousarray(wo, dtype=np.float64)
+        self.geometry = pair_geometry(self.wi, self.wo)
+        self._cache: dict = {}
+        self._zeros = np.zeros((len(self.wi), 2))
+
+    def _lobe(self, key, make):
+        found = self._cache.get(key)
+        if found is None:
+            if len(self._cache) >= self.LIMIT:
+                self._cache.clear()
+            found = np.empty((len(self.wi), 2))
+            make(found)
+            self._cache[key] = found
+        return found
+
+    def _dielectric(self, key, alpha_x, alpha_y, rotation, ior):
+        lobe = _lobe(alpha_x, alpha_y, rotation, ior)
+        k = albedo_coefficients(float(np.sqrt(alpha_x * alpha_y)))
+        return self._lobe((key, alpha_x, alpha_y, rotation, ior),
+                          lambda out: _dielectric_lobe(self.wi, self.wo, self.geometry, lobe, k, out))
+
+    def columns(self, specular: tuple, coat: tuple | None, diffuse_roughness: float, fuzz: tuple,
+                out: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray, float]:
+        """As :func:`columns` (same arguments), into ``out``."""
+        rho = float(diffuse_roughness)
+        spec = self._dielectric("specular", *map(float, specular))
+        eon = self._lobe(("eon", rho), lambda o: _eon_lobe(self.geometry, rho, o))
+        fuzz_weight, fuzz_roughness = float(fuzz[0]), min(max(float(fuzz[1]), 0.01), 1.0)
+        fuzz_lobe = self._zeros if fuzz_weight <= 0.0 else self._lobe(
+            ("fuzz", fuzz_roughness), lambda o: _fuzz_lobe(self.geometry, fuzz_roughness, o))
+        coat_weight = 0.0 if coat is None else float(coat[0])
+        coat_lobe = self._zeros if coat_weight <= 0.0 else self._dielectric("coat", *map(float, coat[1:]))
+        _assemble(spec, eon, fuzz_lobe, fuzz_weight, coat_lobe, coat_weight, *out)
+        a = 1.0 / (1.0 + FUJII_1 * rho)
+        return out[0], out[1], a * (1.0 + FUJII_2 * rho)

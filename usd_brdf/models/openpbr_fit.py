@@ -35,9 +35,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import least_squares
+from threadpoolctl import threadpool_limits
 
 from .openpbr import Geometry, OpenPbrSurface, f0_to_ior, ior_to_f0, modulated_ior, openpbr_anisotropy, openpbr_f
-from .openpbr_basis import columns, pair_geometry
+from .openpbr_basis import Lobes
 from .openpbr_colours import projected_residual
 from .preview import FIT_PAIRS, _cosine
 
@@ -46,6 +47,7 @@ POLISH_PAIRS = 6000        # pairs for the polish (the error is reported on all 
 START_EVALS = 4            # least-squares iterations (each with a finite-difference Jacobian) of each start,
 SEARCH_EVALS = 12          # then of the best start, and of the coat trial
 COAT_EVALS = 20
+COAT_TRIAL_EVALS = 6        # the coat goes on to COAT_EVALS only if it helps by COAT_GAIN after these
 POLISH_EVALS = 6
 COAT_GAIN = 0.02            # relative error reduction the coat must bring to be kept
 ROUGHNESS_MIN = 0.02        # below this a lobe is a mirror the tracer cannot sample from a table's view
@@ -87,6 +89,11 @@ def fit_openpbr(f, n_channels: int = 3, pairs: int = FIT_PAIRS, seed: int = 0) -
     """
     if n_channels != 3:
         raise ValueError(f"the OpenPBR fit needs RGB, got {n_channels} channels")
+    with threadpool_limits(limits=1, user_api="blas"):     # small vectors: BLAS threads only add hand-offs
+        return _fit(f, pairs, seed)
+
+
+def _fit(f, pairs: int, seed: int) -> OpenPbrFit:
     rng = np.random.default_rng(seed)
     wi, wo = _cosine(rng, pairs), _cosine(rng, pairs)
     target = np.asarray(f(wi, wo), dtype=np.float64)
@@ -102,7 +109,9 @@ def fit_openpbr(f, n_channels: int = 3, pairs: int = FIT_PAIRS, seed: int = 0) -
     values.update({"coat_weight": 0.5, "coat_color": np.ones(3), "coat_roughness": 0.4,
                    "coat_roughness_anisotropy": 0.5, "coat_rotation": _wrap(values["specular_rotation"] + 0.5 * np.pi),
                    "coat_f0": 0.1})
-    coated = search.solve(vector(values, BASE + COAT), BASE + COAT, COAT_EVALS)
+    coated = search.solve(vector(values, BASE + COAT), BASE + COAT, COAT_TRIAL_EVALS)
+    if coated.cost <= (1.0 - COAT_GAIN) ** 2 * best.cost:    # promising: go on
+        coated = search.solve(coated.x, BASE + COAT, COAT_EVALS - COAT_TRIAL_EVALS)
     plain = polish.solve(best.x, BASE, POLISH_EVALS)
     plain_surface = polish.surface(plain.x, BASE)
     plain_error = _error(full, plain_surface, target, scale)
@@ -125,16 +134,15 @@ class _Projected:
     """The projected problem on a set of pairs: the residual of the best colours for shape
     parameters (with the buffers the compiled kernels fill)."""
 
-    wi: np.ndarray
-    wo: np.ndarray
+    lobes: Lobes
     target: np.ndarray
     scale: float
     buffers: tuple = field(repr=False)
 
     @staticmethod
     def of(wi, wo, target, scale, n) -> "_Projected":
-        wi, wo, t = (np.ascontiguousarray(a[:n], dtype=np.float64) for a in (wi, wo, target))
-        return _Projected(wi, wo, t, scale, (np.empty((n, 4)), np.empty(n), np.empty((n, 3)), pair_geometry(wi, wo)))
+        t = np.ascontiguousarray(target[:n], dtype=np.float64)
+        return _Projected(Lobes(wi[:n], wo[:n]), t, scale, (np.empty((n, 4)), np.empty(n), np.empty((n, 3))))
 
     def solve(self, x0, layout, max_nfev):
         lower, upper = bounds(layout)
@@ -159,10 +167,10 @@ class _Projected:
             coat = (cw, *openpbr_anisotropy(v["coat_roughness"], v["coat_roughness_anisotropy"]), v["coat_rotation"],
                     coat_ior)
         ax, ay = openpbr_anisotropy(spec_r, v["specular_roughness_anisotropy"])
-        basis, fixed, residual, geometry = self.buffers
-        _, _, e_avg = columns(self.wi, self.wo, (ax, ay, v["specular_rotation"], modulated_ior(eta, 1.0)), coat,
-                              v["base_diffuse_roughness"], (v["fuzz_weight"], v["fuzz_roughness"]), (basis, fixed),
-                              geometry)
+        basis, fixed, residual = self.buffers
+        _, _, e_avg = self.lobes.columns((ax, ay, v["specular_rotation"], modulated_ior(eta, 1.0)), coat,
+                                         v["base_diffuse_roughness"], (v["fuzz_weight"], v["fuzz_roughness"]),
+                                         (basis, fixed))
         coat_color = np.asarray(v.get("coat_color", np.ones(3)), dtype=np.float64)
         colours = projected_residual(basis, fixed, self.target, self.scale, v["fuzz_weight"], cw, coat_color,
                                      coat_ior, COAT_DARKENING, e_avg, residual)

@@ -190,6 +190,13 @@ def fit_preview(f, n_channels: int = 3, pairs: int = FIT_PAIRS, seed: int = 0,
         raise ValueError(f"the preview fit needs RGB, got {n_channels} channels")
     if workflow not in WORKFLOWS:
         raise ValueError(f"workflow: expected one of {WORKFLOWS}, found {workflow!r}")
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):     # small vectors: BLAS threads only add hand-offs
+        return _fit(f, pairs, seed, workflow)
+
+
+def _fit(f, pairs: int, seed: int, workflow: str) -> PreviewFit:
     rng = np.random.default_rng(seed)
     wi, wo = _cosine(rng, pairs), _cosine(rng, pairs)
     target = np.asarray(f(wi, wo), dtype=np.float64)
