@@ -1,10 +1,10 @@
-"""The OpenPBR fit's colour-free columns on a set of pairs, compiled (numba): one fused
-loop over the pairs instead of some hundred NumPy passes per evaluation.
+"""The OpenPBR fit's colour-free columns on a set of pairs, compiled (numba): a loop over
+the pairs per lobe instead of some hundred NumPy passes per evaluation.
 
 The same formulas as :mod:`usd_brdf.models.openpbr` (``dielectric_reflection``,
 ``eon_terms``, ``zeltner_sheen`` and the layering of ``openpbr_f``), pair by pair; local
 frame normal +Z, tangent +X, values in 1/sr without the cosine. For the shape parameters
-of :mod:`usd_brdf.models.openpbr_fit`, :func:`columns` gives ``P`` (the fuzz lobe), ``Q``
+of :mod:`usd_brdf.models.openpbr_fit`, :meth:`Lobes.columns` gives ``P`` (the fuzz lobe), ``Q``
 (the specular lobe under the fuzz and coat throughputs), ``S`` and ``M`` (the EON single-
 and multiple-scattering shapes under the specular, coat and fuzz, over pi) and ``C`` (the
 coat lobe, white, under the fuzz), so that per channel
@@ -137,66 +137,9 @@ def _zeltner(n_v, n_l, w0, w1, w2, y):
     return albedo * d / n_l, albedo
 
 
-@njit(cache=True)
-def _columns(wi, wo, geo, spec, k_spec, coat, k_coat, rho, fuzz, out_b, out_c):
-    n = wi.shape[0]
-    s_ax, s_ay, s_c, s_s, s_ior, s_f0, s_f90 = spec[0], spec[1], spec[2], spec[3], spec[4], spec[5], spec[6]
-    cw, c_ax, c_ay, c_c, c_s, c_ior, c_f0, c_f90 = coat[0], coat[1], coat[2], coat[3], coat[4], coat[5], coat[6], coat[7]
-    fw, fr = fuzz[0], fuzz[1]
-    a = 1.0 / (1.0 + FUJII_1 * rho)
-    e_avg = a * (1.0 + FUJII_2 * rho)
-    for p in range(n):
-        l, v, g = wi[p], wo[p], geo[p]
-        h = g[H0:H2 + 1]
-        n_l, n_v, v_h = g[N_L], g[N_V], g[V_H]
-        f_spec, e_spec = _dielectric(l, v, h, n_l, n_v, v_h, s_ax, s_ay, s_c, s_s, s_ior, s_f0, s_f90, k_spec)
-        # EON: the single-scattering lobe per unit albedo and the multiple-scattering shape
-        single = a * (1.0 + rho * g[ST])
-        e_l, e_v = a * (1.0 + rho * g[GG_L] / math.pi), a * (1.0 + rho * g[GG_V] / math.pi)
-        multi = max(EPS, 1.0 - e_v) * max(EPS, 1.0 - e_l) / max(EPS, 1.0 - e_avg)
-        t_coat, f_coat = 1.0, 0.0
-        if cw > 0.0:
-            f_coat, e_coat = _dielectric(l, v, h, n_l, n_v, v_h, c_ax, c_ay, c_c, c_s, c_ior, c_f0, c_f90, k_coat)
-            t_coat = 1.0 - cw * e_coat
-        t_fuzz, f_fuzz = 1.0, 0.0
-        if fw > 0.0:
-            f_fuzz, e_fuzz = _zeltner(n_v, n_l, g[LTC0], g[LTC1], g[LTC2], fr)
-            t_fuzz = 1.0 - fw * e_fuzz
-        under = t_fuzz * t_coat
-        spread = under * (1.0 - e_spec) / math.pi
-        out_b[p, 0] = f_fuzz
-        out_b[p, 1] = under * f_spec
-        out_b[p, 2] = spread * single
-        out_b[p, 3] = spread * multi
-        out_c[p] = t_fuzz * cw * f_coat
-    return e_avg
-
-
 def _lobe(alpha_x: float, alpha_y: float, rotation: float, ior: float) -> np.ndarray:
     f0 = ((ior - 1.0) / (ior + 1.0)) ** 2
     return np.array([alpha_x, alpha_y, np.cos(rotation), np.sin(rotation), ior, f0, 0.0 if ior == 1.0 else 1.0])
-
-
-def columns(wi: np.ndarray, wo: np.ndarray, specular: tuple, coat: tuple | None, diffuse_roughness: float,
-            fuzz: tuple, out: tuple[np.ndarray, np.ndarray] | None = None,
-            geometry: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
-    """``(B, C, E_avg)``: the columns ``P, Q, S, M`` (N, 4), the coat lobe ``C`` (N,) and EON's
-    average albedo. ``specular`` and ``coat`` are ``(alpha_x, alpha_y, rotation, ior)`` (the
-    coat with its weight first; None for none), ``fuzz`` is ``(weight, roughness)``; the
-    pairs (N, 3) float64 C-contiguous, in the upper hemisphere; ``out`` (B, C) to fill;
-    ``geometry`` their :func:`pair_geometry` (computed when not given)."""
-    spec = _lobe(*specular)
-    k_spec = albedo_coefficients(float(np.sqrt(specular[0] * specular[1])))
-    if coat is None:
-        coat_v, k_coat = np.zeros(8), k_spec
-    else:
-        coat_v = np.concatenate([[coat[0]], _lobe(*coat[1:])])
-        k_coat = albedo_coefficients(float(np.sqrt(coat[1] * coat[2])))
-    out_b, out_c = out if out is not None else (np.empty((len(wi), 4)), np.empty(len(wi)))
-    fuzz_v = np.array([fuzz[0], min(max(float(fuzz[1]), 0.01), 1.0)])
-    geometry = pair_geometry(wi, wo) if geometry is None else geometry
-    e_avg = _columns(wi, wo, geometry, spec, k_spec, coat_v, k_coat, float(diffuse_roughness), fuzz_v, out_b, out_c)
-    return out_b, out_c, float(e_avg)
 
 
 @njit(cache=True)
@@ -230,7 +173,7 @@ def _fuzz_lobe(geo, roughness, out):
 
 @njit(cache=True)
 def _assemble(spec, eon, fuzz, fuzz_weight, coat, coat_weight, out_b, out_c):
-    """The columns of :func:`columns` from the lobes (``fuzz``/``coat`` unused at weight 0)."""
+    """The columns of :meth:`Lobes.columns` from the lobes (``fuzz``/``coat`` unused at weight 0)."""
     for p in range(spec.shape[0]):
         t_coat, f_coat = 1.0, 0.0
         if coat_weight > 0.0:
@@ -248,9 +191,9 @@ def _assemble(spec, eon, fuzz, fuzz_weight, coat, coat_weight, out_b, out_c):
 
 
 class Lobes:
-    """:func:`columns` on fixed pairs, each lobe's arrays kept by its own parameters: a fit's
-    finite differences in one shape parameter recompute only the lobe it changes (the fuzz
-    weight and the coat colour none)."""
+    """The columns on fixed pairs (N, 3 each, upper hemisphere), each lobe's arrays kept by its
+    own parameters: a fit's finite differences in one shape parameter recompute only the lobe
+    it changes (the fuzz weight and the coat colour none)."""
 
     LIMIT = 96
 
@@ -279,7 +222,10 @@ class Lobes:
 
     def columns(self, specular: tuple, coat: tuple | None, diffuse_roughness: float, fuzz: tuple,
                 out: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray, float]:
-        """As :func:`columns` (same arguments), into ``out``."""
+        """``(B, C, E_avg)``: the columns ``P, Q, S, M`` (N, 4) and the coat lobe ``C`` (N,) into
+        ``out``, and EON's average albedo. ``specular`` and ``coat`` are ``(alpha_x, alpha_y,
+        rotation, ior)`` (the coat with its weight first; None for none), ``fuzz`` is
+        ``(weight, roughness)``."""
         rho = float(diffuse_roughness)
         spec = self._dielectric("specular", *map(float, specular))
         eon = self._lobe(("eon", rho), lambda o: _eon_lobe(self.geometry, rho, o))
