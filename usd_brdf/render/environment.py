@@ -57,8 +57,10 @@ class Environment:
         prob, alias = _alias_table(p_cell)
         object.__setattr__(self, "_rows", rows)
         object.__setattr__(self, "_p_cell", p_cell)
-        object.__setattr__(self, "_prob", prob)
-        object.__setattr__(self, "_alias", alias)
+        # One 32-byte record per alias slot: (prob, alias, p_cell of the slot, p_cell of its
+        # alias), so drawing a cell touches one cache line of the table instead of three.
+        object.__setattr__(self, "_alias_rec", np.ascontiguousarray(
+            np.stack([prob, alias.astype(np.float64), p_cell, p_cell[alias]], axis=1)))
         object.__setattr__(self, "_flat", rad.reshape(-1, 3))
 
     @property
@@ -88,7 +90,7 @@ class Environment:
         n = len(u1)
         d, radiance, pdf = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
         h, w = self.shape
-        _sample(self._prob, self._alias, self._p_cell, self._flat, w, h, self._rows, self.to_world,
+        _sample(self._alias_rec, self._flat, w, h, self._rows, self.to_world,
                 np.ascontiguousarray(u1, np.float64), np.ascontiguousarray(u2, np.float64), d, radiance, pdf)
         return d, radiance, pdf
 
@@ -134,16 +136,18 @@ def _vose(scaled, prob, alias):
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def sample_one(prob, alias, p_cell, flat, w, h, rows, rot, u1, u2, rad_out, k):
-    """One dome sample: world direction ``(x, y, z)`` and density per steradian; radiance into ``rad_out[k]``."""
+def sample_one(rec, flat, w, h, rows, rot, u1, u2, rad_out, k):
+    """One dome sample: world direction ``(x, y, z)`` and density per steradian; radiance into
+    ``rad_out[k]``. ``rec``: the alias records (prob, alias, p_cell, p_cell of the alias) per slot."""
     n_cells = w * rows
     x = u1 * n_cells
     i = min(int(x), n_cells - 1)
     f = x - i
-    if f < prob[i]:
-        cell, s = i, f / prob[i]
+    prob = rec[i, 0]
+    if f < prob:
+        cell, s, p = i, f / prob, rec[i, 2]
     else:
-        cell, s = alias[i], (f - prob[i]) / (1.0 - prob[i])
+        cell, s, p = int(rec[i, 1]), (f - prob) / (1.0 - prob), rec[i, 3]
     row, col = cell // w, cell % w
     u = (col + 0.5 + min(max(s, 0.0), 1.0)) / w
     if u >= 1.0:
@@ -154,7 +158,7 @@ def sample_one(prob, alias, p_cell, flat, w, h, rows, rot, u1, u2, rad_out, k):
     wy = dx * rot[0, 1] + dy * rot[1, 1] + dz * rot[2, 1]
     wz = dx * rot[0, 2] + dy * rot[1, 2] + dz * rot[2, 2]
     bilinear(flat, w, h, u, v, rad_out, k)
-    return wx, wy, wz, p_cell[cell] * n_cells / (2.0 * np.pi * np.pi * max(cl, 1e-12))
+    return wx, wy, wz, p * n_cells / (2.0 * np.pi * np.pi * max(cl, 1e-12))
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -172,10 +176,10 @@ def lookup_one(p_cell, flat, w, h, rows, rot, dx, dy, dz, rad_out, k):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _sample(prob, alias, p_cell, flat, w, h, rows, rot, u1, u2, d_out, rad_out, pdf_out):
+def _sample(rec, flat, w, h, rows, rot, u1, u2, d_out, rad_out, pdf_out):
     for k in range(len(u1)):
-        d_out[k, 0], d_out[k, 1], d_out[k, 2], pdf_out[k] = sample_one(prob, alias, p_cell, flat, w, h, rows, rot,
-                                                                       u1[k], u2[k], rad_out, k)
+        d_out[k, 0], d_out[k, 1], d_out[k, 2], pdf_out[k] = sample_one(rec, flat, w, h, rows, rot, u1[k], u2[k],
+                                                                       rad_out, k)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

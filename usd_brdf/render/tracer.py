@@ -1,4 +1,6 @@
-"""The wavefront path tracer: numpy for shading, Embree for rays.
+"""The wavefront path tracer: Embree for rays; this module's numpy shading is the reference
+path (``RenderSettings.kernel = "numpy"``), :mod:`.wavefront` the same estimator compiled
+(``"numba"``, the default; :meth:`Tracer.kernel_for`).
 
 A batch of paths advances one bounce at a time. At every vertex:
 

@@ -74,7 +74,7 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
     ``s_pl``; plain NEE (``mode`` NEE) puts the light sample in slot 1 with its radiance,
     density and distance. ``s_need``: the slot's value is needed (the candidate or sample
     can carry light). Directions local (``s_wi``) and world (``s_ww``)."""
-    prob, alias, p_cell, flat, dw, dh, drows, rot = dome
+    rec, p_cell, flat, dw, dh, drows, rot = dome
     for k in range(len(mats)):
         m = mats[k]
         ox, oy, oz = wo[k, 0], wo[k, 1], wo[k, 2]
@@ -99,7 +99,7 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
             for c in range(candidates):
                 j = 1 + c
                 kd = rng.LIGHT_SAMPLE if c == 0 else rng.RIS_LIGHT + 2 * (c - 1)
-                sx, sy, sz, pl = sample_one(prob, alias, p_cell, flat, dw, dh, drows, rot, u[k, kd], u[k, kd + 1],
+                sx, sy, sz, pl = sample_one(rec, flat, dw, dh, drows, rot, u[k, kd], u[k, kd + 1],
                                             s_le[k], j)
                 a, b, cz = _to_local(frame, k, sx, sy, sz)
                 s_ww[k, j, 0], s_ww[k, j, 1], s_ww[k, j, 2] = sx, sy, sz
@@ -123,7 +123,7 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
                 s_pb[k, j] = pb if good else 0.0
             continue
         if lk == dome_index:
-            sx, sy, sz, pl = sample_one(prob, alias, p_cell, flat, dw, dh, drows, rot, u[k, rng.LIGHT_SAMPLE],
+            sx, sy, sz, pl = sample_one(rec, flat, dw, dh, drows, rot, u[k, rng.LIGHT_SAMPLE],
                                         u[k, rng.LIGHT_SAMPLE + 1], s_le[k], 1)
             dist = np.inf
         else:
