@@ -10,8 +10,10 @@ override layer, the shot composed once), then opens the bound shot once and reso
 every material's table through its reference, version variant and interface
 connection, checking each resolved file exists. Nothing reloads a stage per material.
 
-Reports the time of each phase and per material; one JSON line on stdout (a Markdown
-table with ``--markdown``). Run: ``python benchmarks/bench_publish.py [--materials N]``.
+Reports the time of each phase and per material (the fits also in this process's CPU
+seconds, and the load average: other work on the machine skews wall times); one JSON line
+on stdout (a Markdown table with ``--markdown``). Run:
+``python benchmarks/bench_publish.py [--materials N] [--fits-only]``.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 import tempfile
 import time
@@ -88,17 +91,22 @@ def resolve_all(layer: Path) -> tuple[int, float]:
 
 
 def time_fits(tables: list[Path]) -> dict:
-    """Each fit on each table, timed on its own (seconds per material) with its mean error."""
+    """Each fit on each table, timed on its own (wall and this process's CPU seconds per
+    material) with its mean error; the compiled kernels are loaded (one tiny fit) first."""
     from usd_brdf.table.formats import read_table
 
     loaded = [read_table(t) for t in tables]
+    fit_preview(loaded[0].eval, pairs=200)
+    fit_openpbr(loaded[0].eval, pairs=200)                  # numba's cache load / compile, not a fit's time
     out = {}
     for name, fit in (("preview", fit_preview), ("openpbr", fit_openpbr)):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         errors = [fit(t.eval).error for t in loaded]
         out[f"{name}_fit_per_material_s"] = round((time.perf_counter() - start) / len(loaded), 3)
+        out[f"{name}_fit_cpu_per_material_s"] = round((time.process_time() - cpu) / len(loaded), 3)
         out[f"{name}_fit_error_mean"] = round(float(np.mean(errors)), 4)
     out["both_fits_per_material_s"] = round(out["preview_fit_per_material_s"] + out["openpbr_fit_per_material_s"], 3)
+    out["load_average_1min"] = round(os.getloadavg()[0], 2)      # other work on the machine skews the times
     return out
 
 
@@ -106,9 +114,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--materials", type=int, default=200)
     parser.add_argument("--markdown", action="store_true")
+    parser.add_argument("--fits-only", action="store_true", help="time the two fits only (no publish, bind, resolve)")
     args = parser.parse_args(argv)
     n = args.materials
     register()
+    if args.fits_only:
+        with tempfile.TemporaryDirectory() as tmp:
+            fits = time_fits(make_tables(Path(tmp), n))
+        print(json.dumps({"materials": n, **fits}))
+        return 0
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         (tmp / "tables").mkdir()
@@ -132,8 +146,11 @@ def main(argv: list[str] | None = None) -> int:
     print(json.dumps(result))
     if args.markdown:
         print("\n| phase | total (s) | per material |\n|---|---|---|")
-        print(f"| UsdPreviewSurface fit alone | | {fits['preview_fit_per_material_s']:.3f} s |")
-        print(f"| OpenPBR Surface fit alone | | {fits['openpbr_fit_per_material_s']:.3f} s |")
+        print(f"| UsdPreviewSurface fit alone | | {fits['preview_fit_per_material_s']:.3f} s "
+              f"(CPU {fits['preview_fit_cpu_per_material_s']:.3f} s) |")
+        print(f"| OpenPBR Surface fit alone | | {fits['openpbr_fit_per_material_s']:.3f} s "
+              f"(CPU {fits['openpbr_fit_cpu_per_material_s']:.3f} s) |")
+        print(f"| load average (1 min) | {fits['load_average_1min']} | |")
         print(f"| publish (both fits + copy + layers + .mtlx) | {t_publish:.1f} | {t_publish / n:.3f} s |")
         print(f"| bind (one override layer) | {t_bind:.2f} | {1000 * t_bind / n:.1f} ms |")
         print(f"| open shot + resolve every table | {t_resolve:.2f} | {1000 * t_resolve / n:.1f} ms |")
