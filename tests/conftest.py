@@ -72,3 +72,37 @@ def run_cli(capsys, *argv):
     code = main([str(a) for a in argv])
     out, err = capsys.readouterr()
     return code, out, err
+
+
+# --- running under pytest-xdist (the README's test command: -n auto --dist loadgroup) ------------
+
+
+def pytest_configure(config):
+    """In the xdist controller, before the workers start: compile the table lookup kernels into
+    numba's cache once, in one process per worker (tests/numba_warm.py), instead of once per worker.
+    A no-op apart from loading the cache when it is already warm."""
+    workers = getattr(config.option, "numprocesses", None)
+    if hasattr(config, "workerinput") or not isinstance(workers, int) or workers < 1:
+        return
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    procs = [subprocess.Popen([sys.executable, "-m", "tests.numba_warm", str(k), str(workers)], cwd=REPO, env=env)
+             for k in range(workers)]
+    failed = [p.args for p in procs if p.wait() != 0]
+    if failed:
+        raise pytest.UsageError(f"the numba warm-up failed: {failed}")
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Under ``--dist loadgroup``, tests of a module whose fixtures are module- or class-scoped run
+    on one worker (``xdist_group`` named after the module), so those fixtures are built once; every
+    other test is scheduled on its own, whichever worker is free (a long file no longer sets a floor)."""
+    for item in items:
+        if item.get_closest_marker("xdist_group"):
+            continue
+        defs = getattr(getattr(item, "_fixtureinfo", None), "name2fixturedefs", {})
+        if any(fd[-1].scope in ("module", "class", "package") for fd in defs.values() if fd):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))

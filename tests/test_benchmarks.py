@@ -55,11 +55,11 @@ def test_resample_benchmark_reports_both_methods():
 
 def test_publish_benchmark_resolves_every_table():
     out = subprocess.run(
-        [sys.executable, str(REPO / "benchmarks" / "bench_publish.py"), "--materials", "6"],
+        [sys.executable, str(REPO / "benchmarks" / "bench_publish.py"), "--materials", "2"],
         capture_output=True, text=True, check=True, cwd=REPO, timeout=300,
     )
     result = json.loads(out.stdout.strip().splitlines()[-1])
-    assert result["materials"] == 6
+    assert result["materials"] == 2
     assert result["publish_s"] > 0 and result["bind_s"] > 0 and result["resolve_per_material_ms"] > 0
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -138,7 +139,8 @@ class Killer:
         self._scratch.mkdir(exist_ok=True)
         self._runs = 0
         self._warm: list[str] | None = None
-        env = dict(os.environ, PYTHONPATH=str(REPO))
+        (self._scratch / "tmp").mkdir(exist_ok=True)     # what killed runs leave in TMPDIR goes with the rest
+        env = dict(os.environ, PYTHONPATH=str(REPO), TMPDIR=str(self._scratch / "tmp"))
         self._proc = subprocess.Popen([sys.executable, "-c", SERVER, str(self.root), str(self._scratch), *memo],
                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env,
                                       cwd=self.root)
@@ -181,9 +183,7 @@ class Killer:
     def close(self) -> None:
         self._proc.stdin.close()
         self._proc.wait(timeout=60)
-        for leftover in self._scratch.iterdir():
-            leftover.unlink()
-        self._scratch.rmdir()
+        shutil.rmtree(self._scratch)
 
     def __enter__(self) -> Killer:
         return self
