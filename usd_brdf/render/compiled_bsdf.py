@@ -40,6 +40,8 @@ TWO_PI = 2.0 * np.pi
 
 # No reference counting (_nrt=False): these functions allocate nothing, and numba's atomic
 # increments of every array passed between them cost ~20x the arithmetic of a Lambert value.
+# Functions taking arrays are called, not inlined at numba IR level: inlining them (nested
+# in the three kernels of .wavefront) gave the same speed for 2.4x the compile time.
 _opts = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
 
 
@@ -102,7 +104,7 @@ def _rotate(x, y, angle):
     return c * x - s * y, s * x + c * y
 
 
-@njit(inline="always", **_opts)
+@njit(**_opts)
 def _sampler_node(ts, s, wox, woy, woz):
     """table.sampling.TableSampler._node: the outgoing node and the azimuth to rotate by."""
     ints = ts[0]
@@ -117,7 +119,7 @@ def _sampler_node(ts, s, wox, woy, woz):
     return it * n_po + ip, 0.0
 
 
-@njit(inline="always", **_opts)
+@njit(**_opts)
 def table_sample(ts, s, wox, woy, woz, u1, u2):
     """TableSampler.sample for one ``wo``: a local direction (possibly below the horizon)."""
     ints, f64, cell = ts[0], ts[1], ts[2]
@@ -156,7 +158,7 @@ def table_sample(ts, s, wox, woy, woz, u1, u2):
     return x, y, z
 
 
-@njit(inline="always", **_opts)
+@njit(**_opts)
 def table_pdf(ts, s, ix, iy, iz, wox, woy, woz):
     """TableSampler.pdf for one pair; 0 below the horizon."""
     if iz <= 0.0:
@@ -180,7 +182,7 @@ def table_pdf(ts, s, ix, iy, iz, wox, woy, woz):
 # --- GGX visible normals ----------------------------------------------------------------
 
 
-@njit(inline="always", **_opts)
+@njit(**_opts)
 def ggx_sample(wox, woy, woz, ax, ay, u1, u2):
     """GgxLobe.sample: reflect ``wo`` about a GGX visible normal (Heitz 2018)."""
     if not woz > 0.0:
@@ -212,7 +214,7 @@ def ggx_sample(wox, woy, woz, ax, ay, u1, u2):
     return 2.0 * d * hx - wox, 2.0 * d * hy - woy, 2.0 * d * hz - woz
 
 
-@njit(inline="always", **_opts)
+@njit(**_opts)
 def ggx_pdf(ix, iy, iz, ox, oy, oz, ax, ay):
     """GgxLobe.pdf: G1(wo) D(h) / (4 cos(theta_o))."""
     hx, hy, hz = ix + ox, iy + oy, iz + oz
@@ -227,7 +229,7 @@ def ggx_pdf(ix, iy, iz, ox, oy, oz, ax, ay):
 # --- one material ------------------------------------------------------------------------
 
 
-@njit(inline="always", **_opts)
+@njit(**_opts)
 def _component(kind, par, ix, iy, iz, ox, oy, oz, tex, k, out, q):
     """Adds component ``kind``'s ``f`` (both directions above the horizon) into ``out[q]``."""
     if kind == COMP_LAMBERT:
@@ -275,7 +277,7 @@ def _component(kind, par, ix, iy, iz, ox, oy, oz, tex, k, out, q):
                 out[q, c] += tex[k, c] * white + sp
 
 
-@njit(inline="always", **_opts)
+@njit(**_opts)
 def bsdf_eval(mat, m, ix, iy, iz, ox, oy, oz, tex, k, out, q):
     """``out[q]`` = material ``m``'s ``f(wi, wo)`` (Bsdf.eval; 0 where either is below the horizon)
     for materials of analytic components (``eval_compiled``); ``tex[k]``: the hit's texture colour."""
@@ -297,7 +299,7 @@ def bsdf_eval(mat, m, ix, iy, iz, ox, oy, oz, tex, k, out, q):
             out[q, c] = max(r * matrix[m, c, 0] + g * matrix[m, c, 1] + b * matrix[m, c, 2], 0.0)
 
 
-@njit(inline="always", **_opts)
+@njit(**_opts)
 def _lobe_pdf(kind, par, tab, ix, iy, iz, ox, oy, oz):
     if kind == LOBE_COSINE:
         return max(iz, 0.0) * INV_PI
@@ -309,7 +311,7 @@ def _lobe_pdf(kind, par, tab, ix, iy, iz, ox, oy, oz):
     return table_pdf(tab, int(par[3]), ix, iy, iz, ox, oy, oz)
 
 
-@njit(inline="always", **_opts)
+@njit(**_opts)
 def bsdf_pdf(mat, tab, m, ix, iy, iz, ox, oy, oz):
     """Bsdf.pdf: the lobe mixture's density per steradian of ``wi`` given ``wo``."""
     lobe_kind, lobe_w, lobe_par, n_lobes = mat[5], mat[6], mat[7], mat[8]
@@ -319,7 +321,7 @@ def bsdf_pdf(mat, tab, m, ix, iy, iz, ox, oy, oz):
     return total if (iz > 0.0 and oz > 0.0) else 0.0
 
 
-@njit(inline="always", **_opts)
+@njit(**_opts)
 def bsdf_sample(mat, tab, m, ox, oy, oz, u_lobe, u1, u2):
     """Bsdf.sample: ``(wi_x, wi_y, wi_z, pdf, valid)`` (pdf 0 when not valid)."""
     lobe_kind, lobe_w, lobe_par, n_lobes = mat[5], mat[6], mat[7], mat[8]
