@@ -49,7 +49,11 @@ SEARCH_EVALS = 12          # then of the best start, and of the coat trial
 COAT_EVALS = 20
 COAT_TRIAL_EVALS = 6        # the coat goes on to COAT_EVALS only if it helps by COAT_GAIN after these
 POLISH_EVALS = 6
-COAT_GAIN = 0.02            # relative error reduction the coat must bring to be kept
+# The relative error reduction a coat must bring to be kept. OpenPBR's coat reflection is
+# achromatic, so the Material's tint and scale (multiplies on the graph's colours) do not
+# reach it: a coat costs override fidelity, and must earn it (5%: the shipped silk's gains 52%,
+# the demo's measured silk 22%; a 2.6% coat on a coarse 8 x 10 x 18 x 36 silk is dropped).
+COAT_GAIN = 0.05
 ROUGHNESS_MIN = 0.02        # below this a lobe is a mirror the tracer cannot sample from a table's view
 ANISOTROPY_MAX = 0.98
 F0_MAX = 0.95
