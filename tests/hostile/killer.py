@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import shutil
+import signal
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -28,6 +30,8 @@ from pathlib import Path
 from tests.conftest import REPO
 
 KILLED = 137
+#: A run taking longer than this is a hang (the runs here take seconds; as the per-run timeout before).
+HANG_SECONDS = 120
 
 SERVER = r"""
 import hashlib, importlib, json, os, pickle, posix, sys
@@ -104,6 +108,8 @@ for line in sys.stdin:
         sys.stdout.flush()
         print(f"steps: {state['count']}", file=sys.stderr)
         sys.exit(code)                               # a normal exit: atexit handlers run, as before
+    proto.write(json.dumps({"pid": pid}) + "\n")
+    proto.flush()
     _, status = os.waitpid(pid, 0)
     proto.write(json.dumps({"code": os.waitstatus_to_exitcode(status)}) + "\n")
     proto.flush()
@@ -142,7 +148,7 @@ class Killer:
         (self._scratch / "tmp").mkdir(exist_ok=True)     # what killed runs leave in TMPDIR goes with the rest
         env = dict(os.environ, PYTHONPATH=str(REPO), TMPDIR=str(self._scratch / "tmp"))
         self._proc = subprocess.Popen([sys.executable, "-c", SERVER, str(self.root), str(self._scratch), *memo],
-                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env,
+                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0, env=env,
                                       cwd=self.root)
 
     def run(self, kill_at: int, *argv, trace: bool = False) -> Run:
@@ -157,14 +163,22 @@ class Killer:
             request["warm"] = self._warm
         if self._warm is None:
             request["modules"] = str(modules)
-        self._proc.stdin.write(json.dumps(request) + "\n")
-        self._proc.stdin.flush()
-        line = self._proc.stdout.readline()
-        assert line, "the kill server died"
-        run = Run(json.loads(line)["code"], out.read_text(), err.read_text())
+        self._proc.stdin.write((json.dumps(request) + "\n").encode())
+        pid = json.loads(self._readline())["pid"]
+        if not select.select([self._proc.stdout], [], [], HANG_SECONDS)[0]:
+            os.kill(pid, signal.SIGKILL)                  # a hang: end the run, then fail the test
+            self._readline()
+            raise AssertionError(f"usd-brdf {' '.join(request['argv'])} hung for {HANG_SECONDS} s (killed at "
+                                 f"step {kill_at}): {err.read_text()[-2000:]}")
+        run = Run(json.loads(self._readline())["code"], out.read_text(), err.read_text())
         out.unlink()
         err.unlink()
         return run
+
+    def _readline(self) -> str:
+        line = self._proc.stdout.readline()           # unbuffered: select() sees what is not read yet
+        assert line, "the kill server died"
+        return line.decode()
 
     def campaign(self, argv: list, check, ok: int = 0) -> list[str]:
         """Run ``argv`` killed before each of its steps in turn, then once to the end; ``check(killed=)``
