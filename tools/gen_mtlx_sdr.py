@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import sys
 
-from usd_brdf.usd.sdr_mtlx import write_definitions
+from usd_brdf.usd import plugin_dir
+from usd_brdf.usd.sdr_mtlx import definitions_dir, write_definitions
 
 
 def main() -> int:
-    for path in write_definitions():
+    for path in write_definitions(definitions_dir(plugin_dir())):
         print(path)
     return 0
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from usd_brdf.models.openpbr import OpenPbrSurface
-from usd_brdf.usd import register
+from usd_brdf.usd import plugin_dir, register
 from usd_brdf.usd.mtlx import graph_nodes
 from usd_brdf.usd.sdr_mtlx import NODE_IDS, definitions_dir, generated, sdf_type
 
@@ -13,7 +13,7 @@ pytest.importorskip("MaterialX")
 
 
 def test_the_shipped_definitions_are_what_this_materialx_generates():
-    shipped = {p.name: p.read_text() for p in definitions_dir().glob("*.usda")}
+    shipped = {p.name: p.read_text() for p in definitions_dir(plugin_dir()).glob("*.usda")}
     assert shipped == generated(), "run tools/gen_mtlx_sdr.py"
 
 

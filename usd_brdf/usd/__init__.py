@@ -129,7 +129,7 @@ def register() -> Path:
             raise UsdError(f"{shader_definition()}: Sdr found no shader {SHADER_ID} in it")
     from .sdr_mtlx import register_definitions
 
-    register_definitions(registry)          # the mtlx context's ND_ nodes, where no usdMtlx defines them
+    register_definitions(registry, folder)  # the mtlx context's ND_ nodes, where no usdMtlx defines them
     return folder
 
 

@@ -34,12 +34,11 @@ SDF_TYPES = {"boolean": "bool", "color3": "color3f", "color4": "color4f", "filen
 CLOSURES = ("surfaceshader", "displacementshader", "volumeshader", "lightshader", "BSDF", "EDF", "VDF", "material")
 
 
-def definitions_dir() -> Path:
-    """The folder of the generated definitions (under the measured shader's, so the same
-    ``PXR_SDR_FS_PLUGIN_SEARCH_PATHS`` finds both)."""
-    from . import plugin_dir
-
-    return plugin_dir() / "shaders" / "materialx"
+def definitions_dir(plugin: Path) -> Path:
+    """The folder of the generated definitions in the schema plugin's folder ``plugin``
+    (:func:`usd_brdf.usd.plugin_dir`): under the measured shader's, so the same
+    ``PXR_SDR_FS_PLUGIN_SEARCH_PATHS`` finds both."""
+    return Path(plugin) / "shaders" / "materialx"
 
 
 def sdf_type(mtlx_type: str) -> str:
@@ -105,11 +104,11 @@ def generated() -> dict[str, str]:
     return out
 
 
-def write_definitions(folder: Path | None = None) -> list[Path]:
-    """Write :func:`generated` into ``folder`` (default :func:`definitions_dir`); the paths."""
+def write_definitions(folder: Path) -> list[Path]:
+    """Write :func:`generated` into ``folder`` (:func:`definitions_dir`); the paths."""
     from ..atomic import write_bytes_atomic
 
-    folder = Path(folder) if folder is not None else definitions_dir()
+    folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, text in generated().items():
@@ -118,12 +117,12 @@ def write_definitions(folder: Path | None = None) -> list[Path]:
     return paths
 
 
-def register_definitions(registry) -> list[str]:
-    """Add the definitions to ``registry`` (``Sdr.Registry()``) for each id it does not know
-    yet; the ids added."""
+def register_definitions(registry, plugin: Path) -> list[str]:
+    """Add the definitions in the schema plugin's folder ``plugin`` to ``registry``
+    (``Sdr.Registry()``) for each id it does not know yet; the ids added."""
     from pxr import Sdr
 
-    folder = definitions_dir()
+    folder = definitions_dir(plugin)
     missing = [i for i in NODE_IDS if not registry.GetShaderNodeByIdentifier(i)]
     if not missing or not folder.is_dir():
         return []
