@@ -2,7 +2,8 @@
 
 A *step* is a call of ``os.rename``, ``os.replace``, ``os.unlink``, ``os.rmdir`` or ``os.mkdir`` on a
 path inside the campaign's ``root``, or any ``os.fsync`` or ``usd_brdf.atomic._exchange`` (the
-``renameat2`` swap). A run killed before step k dies by ``os._exit(137)``, as ``kill -9`` would: no
+``renameat2`` swap). A step is named by its function and paths relative to ``root`` (an fsync by
+the path of its file descriptor). A run killed before step k dies by ``os._exit(137)``, as ``kill -9`` would: no
 ``finally``, no ``atexit``, nothing flushed.
 
 Each run is a fresh child process, as with ``python -c`` per run, but forked from one server process
@@ -44,6 +45,11 @@ def _dump_modules():
             json.dump(sorted(m for m in sys.modules if not m.startswith("__") and not m.endswith("__main__")), f)
 def _label(fn, args):
     paths = [os.path.relpath(os.fsdecode(a), root) for a in args if isinstance(a, (str, bytes, os.PathLike))]
+    if fn.__name__ == "fsync" and args and isinstance(args[0], int):      # the file or folder it syncs
+        try:
+            paths = [os.path.relpath(os.readlink(f"/proc/self/fd/{args[0]}"), root)]
+        except OSError:
+            pass
     return " ".join([fn.__name__, *paths])
 def step(fn):
     def wrapped(*args, **kwargs):

@@ -28,7 +28,8 @@ FITS = ("usd_brdf.models.preview:fit_preview", "usd_brdf.models.openpbr_fit:fit_
 
 def _kind(step: str) -> str:
     """A step with the writer's process id and random suffixes taken out (``.x.tmp-123-ab12`` ->
-    ``.x.tmp-*``), so one writer's steps compare with another run's."""
+    ``.x.tmp-*``, a temporary folder -> ``$TMPDIR/*``), so one writer's steps compare with another run's."""
+    step = re.sub(r"\S*-killer/tmp/[^/ ]+", "$TMPDIR/*", step)        # a mkdtemp folder outside root
     return re.sub(r"\.(tmp|staging|old)-\d+-[^/ ]*", r".\1-*", step)
 
 
