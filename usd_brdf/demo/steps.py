@@ -54,6 +54,11 @@ class Context:
 
 
 SAMPLE, OPERATOR = "silk lining (costume sample)", "usd-brdf demo"   # the scan's provenance
+#: The scan's reply and per-sample timeouts (s). The scan thread shares its process with the
+#: renders of the probe and photograph stages: a cold numba compilation holds the GIL for a
+#: minute or more, during which the thread cannot read the simulator's (waiting) replies, so
+#: the instrument defaults (0.5 s, 5 s) would fail a healthy scan on a fresh install.
+REPLY_TIMEOUT_S, SAMPLE_TIMEOUT_S = 5.0, 600.0
 
 
 def acquire_start(ctx: Context) -> None:
@@ -72,7 +77,8 @@ def acquire_start(ctx: Context) -> None:
         ctx.values["scan"] = (scan_thread, time.perf_counter())
         st.command = f"usd-brdf device simulate --preset {ctx.run.show_path(preset)} --listen 127.0.0.1:0 &"
         ctx.run.command(st, "acquire", "--device", url, "--plan", plan, "--out", scan, "--sample", SAMPLE,
-                        "--operator", OPERATOR)
+                        "--operator", OPERATOR, "--timeout", f"{REPLY_TIMEOUT_S:g}",
+                        "--sample-timeout", f"{SAMPLE_TIMEOUT_S:g}")
         st.command += " &"
         st.summary = (f"simulator pid {pid} at {url}; scanning {len(scan_thread.plan):,} plan points ({plan.name}) "
                       f"in the background")
@@ -92,7 +98,7 @@ class _Scan(threading.Thread):
         from ..device.driver import Reflectometer
 
         try:
-            device = Reflectometer(self.url)
+            device = Reflectometer(self.url, timeout=REPLY_TIMEOUT_S, sample_timeout=SAMPLE_TIMEOUT_S)
             try:
                 self.result = acquire(device, self.plan, self.out, sample=SAMPLE, operator=OPERATOR)
             finally:
