@@ -35,6 +35,7 @@ from __future__ import annotations
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -143,8 +144,9 @@ class Tracer:
         w, h = settings.width, settings.height
         if not 0 <= settings.dome_candidates <= rng.MAX_CANDIDATES:
             raise ValueError(f"dome_candidates {settings.dome_candidates}: expected 0 to {rng.MAX_CANDIDATES}")
-        if self.kernel_for(settings) == "numba":
-            return wavefront.radiance(self, self.compiled(), pixels, samples, settings)
+        # the per-vertex work: the compiled wavefront or the numpy reference (same estimator, same samples)
+        scatter = partial(wavefront.vertex, self, self.compiled()) if self.kernel_for(settings) == "numba" \
+            else self._scatter
         resampled = settings.dome_candidates > 0
         path_id = pixels.astype(np.uint64) * np.uint64(settings.spp) + samples.astype(np.uint64)
         stream = rng.stream(settings.sampler, settings.seed, w, h, settings.spp)
@@ -179,8 +181,7 @@ class Tracer:
             T_a, pid = T[alive], path_id[alive]
             p, frame, ng, wo, mats, uv = self._shading(prim, bu, bv, d)
             u = _bounce_uniforms(stream, pid, depth, settings.dome_candidates)
-            contrib, new_d, new_pdf, throughput, ok = self._scatter(p, frame, ng, wo, mats, uv, u,
-                                                                    settings.dome_candidates)
+            contrib, new_d, new_pdf, throughput, ok = scatter(p, frame, ng, wo, mats, uv, u, settings.dome_candidates)
             L[alive] += T_a * contrib
             T_a = T_a * throughput
             if depth + 1 >= RR_DEPTH:

@@ -2,7 +2,8 @@
 
 Per bounce, for all live paths of a batch: one Embree call finds the hits
 (:meth:`.tracer.Tracer._intersect`), :func:`.kernels.shade_hits` builds the shading frames,
-and :func:`scatter` does everything else a vertex needs without Python per ray:
+and :func:`vertex` (called by :meth:`.tracer.Tracer.radiance`'s path loop in place of
+:meth:`.tracer.Tracer._scatter`) does everything else a vertex needs without Python per ray:
 
 * BSDF sampling of the continuation (lobe choice, GGX visible normals, cosine, tabulated
   lobes; :mod:`.compiled_bsdf`), its value ``f`` and ``f cos / pdf``;
@@ -33,7 +34,7 @@ from numba import njit
 from . import rng
 from .compiled_bsdf import bsdf_eval, bsdf_pdf, bsdf_sample
 from .environment import lookup_one, sample_one
-from .path import FAR, RR_DEPTH, bounce_uniforms
+from .path import FAR
 
 MAX_CANDIDATES = rng.MAX_CANDIDATES
 _opts = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)     # see compiled_bsdf: nothing allocates
@@ -302,56 +303,3 @@ def vertex(tracer, packed, p, frame, ng, wo, mats, uv, u, candidates):
         contrib[idx[blocked]] = 0.0
     return contrib, new_d, new_pdf, factor, ok
 
-
-def radiance(tracer, packed, pixels: np.ndarray, samples: np.ndarray, settings) -> np.ndarray:
-    """:meth:`.tracer.Tracer.radiance` with the compiled vertex (same estimator, same samples)."""
-    w, h = settings.width, settings.height
-    resampled = settings.dome_candidates > 0
-    path_id = pixels.astype(np.uint64) * np.uint64(settings.spp) + samples.astype(np.uint64)
-    stream = rng.stream(settings.sampler, settings.seed, w, h, settings.spp)
-    jitter = stream.uniforms(path_id, 0, rng.CAMERA_DIMS)
-    o, d, t_max = tracer.scene.camera.rays((pixels % w) + jitter[:, 0], (pixels // w) + jitter[:, 1], w, h)
-    n = len(pixels)
-    tracer._count("paths", n)
-    L = np.zeros((n, 3))
-    T = np.ones((n, 3))
-    alive = np.arange(n)
-    prev_pdf = np.zeros(n)
-    prev_p = o.copy()
-    for depth in range(settings.max_depth + 1):
-        if len(alive) == 0:
-            break
-        t, prim, bu, bv = tracer._intersect(o, d)
-        if depth == 0:
-            t = np.where(t <= t_max, t, np.inf)
-            prim = np.where(np.isfinite(t), prim, -1)
-        tracer._add_emission(L, T, alive, o, d, t, prim, prev_pdf, prev_p, depth, resampled)
-        if tracer.emissive is not None:
-            hits = prim >= 0
-            L[alive[hits]] += T[alive[hits]] * tracer.emissive[tracer.scene.material_ids[prim[hits]]]
-        if depth == settings.max_depth:
-            break
-        keep = prim >= 0
-        alive, d, prim, bu, bv = alive[keep], d[keep], prim[keep], bu[keep], bv[keep]
-        if len(alive) == 0:
-            break
-        T_a = T[alive]
-        p, frame, ng, wo, mats, uv = tracer._shading(prim, bu, bv, d)
-        u = bounce_uniforms(stream, path_id[alive], depth, settings.dome_candidates)
-        contrib, new_d, new_pdf, throughput, ok = vertex(tracer, packed, p, frame, ng, wo, mats, uv, u,
-                                                         settings.dome_candidates)
-        L[alive] += T_a * contrib
-        T_a = T_a * throughput
-        if depth + 1 >= RR_DEPTH:
-            q = np.clip(T_a.max(axis=1), 0.0, 0.95)
-            ok &= u[:, rng.ROULETTE] < q
-            T_a = T_a / np.maximum(q, 1e-12)[:, None]
-        ok &= np.all(np.isfinite(T_a), axis=1) & (T_a.max(axis=1) > 0.0)
-        T[alive] = T_a
-        side = np.sign(np.sum(new_d * ng, axis=1))[:, None]
-        prev_p = p[ok]
-        o = (p + ng * side * tracer.offset)[ok]
-        d = new_d[ok]
-        prev_pdf = new_pdf[ok]
-        alive = alive[ok]
-    return L
