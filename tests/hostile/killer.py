@@ -48,8 +48,8 @@ def _label(fn, args):
     if fn.__name__ == "fsync" and args and isinstance(args[0], int):      # the file or folder it syncs
         try:
             paths = [os.path.relpath(os.readlink(f"/proc/self/fd/{args[0]}"), root)]
-        except OSError:
-            pass
+        except OSError:                    # the descriptor is gone: the step is named without its file
+            paths = []
     return " ".join([fn.__name__, *paths])
 def step(fn):
     def wrapped(*args, **kwargs):
@@ -94,8 +94,8 @@ for line in sys.stdin:
     for module in request.get("warm", ()):          # the parent only imports: no work, no threads
         try:
             importlib.import_module(module)
-        except Exception:
-            pass
+        except Exception:                       # the run imports it again and reports the error itself
+            continue
     out, err = request["out"], request["err"]
     proto.flush()
     pid = os.fork()
