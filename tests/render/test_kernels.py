@@ -90,16 +90,16 @@ def test_compiled_bsdfs_sample_and_weigh_as_the_numpy_ones(materials):
         bsdf = material.bsdf_at(st)
         wi_n, pdf_n, valid_n = bsdf.sample(wo, u[:, 0], u[:, 1], u[:, 2])
         wi_c, pdf_c, valid_c = np.zeros((n, 3)), np.zeros(n), np.zeros(n, bool)
-        cb.sample_many(mat, tab, m, wo, u[:, 0], u[:, 1], u[:, 2], wi_c, pdf_c, valid_c)
+        cb.sample_many(mat[1], *tab, m, wo, u[:, 0], u[:, 1], u[:, 2], wi_c, pdf_c, valid_c)
         assert np.array_equal(valid_c, valid_n), name
         np.testing.assert_allclose(wi_c[valid_n], wi_n[valid_n], rtol=1e-9, atol=1e-12, err_msg=name)
         np.testing.assert_allclose(pdf_c, pdf_n, rtol=1e-9, atol=1e-12, err_msg=name)
         out = np.zeros(n)
-        cb.pdf_many(mat, tab, m, wi, wo, out)
+        cb.pdf_many(mat[1], *tab, m, wi, wo, out)
         np.testing.assert_allclose(out, bsdf.pdf(wi, wo), rtol=1e-9, atol=1e-12, err_msg=name)
         if compiled[m]:
             f = np.zeros((n, 3))
-            cb.eval_many(mat, m, wi, wo, material.texture.lookup(st) if material.texture else np.zeros((n, 3)), f)
+            cb.eval_many(mat[0], m, wi, wo, material.texture.lookup(st) if material.texture else np.zeros((n, 3)), f)
             np.testing.assert_allclose(f, bsdf.eval(wi, wo), rtol=1e-9, atol=1e-12, err_msg=name)
 
 

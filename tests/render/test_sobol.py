@@ -8,7 +8,8 @@ import pytest
 from scipy import stats
 
 from usd_brdf.render import rng
-from usd_brdf.render.sobol import sobol_matrices, zsobol
+from usd_brdf.render.path import bounce_columns, bounce_uniforms
+from usd_brdf.render.sobol import pascal_bytes, sobol_matrices, zsobol
 
 
 def _is_net(points: np.ndarray) -> bool:
@@ -108,6 +109,36 @@ def test_a_value_depends_only_on_its_coordinates():
     assert np.array_equal(stream.uniforms(chunk, 0, 26), full.reshape(200, spp, 26)[:, 4:8].reshape(-1, 26))
     for dim0, k in ((3, 1), (7, 5), (20, 6)):                  # odd and even starts
         assert np.array_equal(stream.uniforms(path, dim0, k), full[:, dim0:dim0 + k])
+
+
+def test_the_byte_tables_give_the_pascal_matrix_product():
+    """Four byte lookups are dimension 1's matrix times the index's low 32 bits (bit by bit)."""
+    tab = pascal_bytes(sobol_matrices())
+    index = np.random.default_rng(4).integers(0, 2 ** 63, 2000, dtype=np.uint64)
+    index[:3] = [0, 1, 2 ** 32 - 1]
+    looked_up = np.zeros(len(index), np.uint64)
+    for b in range(4):
+        looked_up ^= tab[b, (index >> np.uint64(8 * b)) & np.uint64(255)].astype(np.uint64)
+    expected = _unscrambled(index & np.uint64(0xFFFFFFFF))[:, 1] * 2.0 ** 32
+    assert np.array_equal(looked_up.astype(np.float64), expected)
+
+
+@pytest.mark.parametrize("sampler", ["zsobol", "independent"])
+def test_a_bounce_fills_its_columns_with_the_streams_values(sampler):
+    """The one-pass fill of a bounce's dimensions gives each column the value asked alone."""
+    spp = 16
+    stream = rng.stream(sampler, 2, 12, 9, spp)
+    path = np.random.default_rng(1).permutation(12 * 9 * spp).astype(np.uint64)[:700]
+    for depth, candidates in ((0, 2), (3, 0), (5, 4)):
+        u = bounce_uniforms(stream, path, depth, candidates)
+        cols = bounce_columns(candidates)
+        for c in range(rng.DIMS_PER_BOUNCE):
+            expected = stream.uniforms(path, rng.bounce_dim(depth, c), 1)[:, 0] if c in cols else 0.0
+            assert np.array_equal(u[:, c], np.broadcast_to(expected, len(path))), (depth, candidates, c)
+    out = np.full((len(path), 3), -1.0)                  # columns not asked for are left alone
+    stream.columns(path, 41, np.array([0, 2]), out)
+    assert np.array_equal(out[:, [0, 2]], stream.uniforms(path, 41, 3)[:, [0, 2]])
+    assert np.all(out[:, 1] == -1.0)
 
 
 def test_the_independent_stream_is_the_counter_hash():

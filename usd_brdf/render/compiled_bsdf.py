@@ -13,9 +13,16 @@ A material is a row of the packed arrays of :func:`usd_brdf.render.compiled_scen
 * sampling lobes (``LOBE_*``) with mixture weights: the one-sample balance heuristic of
   :class:`.bsdf.Bsdf`.
 
-``mat`` is the tuple ``(comp_kind, comp_par, factor, matrix, has_matrix, lobe_kind, lobe_w,
-lobe_par, n_lobes)``; ``tab`` the tables' samplers ``(ts_int, ts_f64, ts_cell)``; ``tex`` the
-per-hit diffuse colour of textured preview surfaces. Measured tables are evaluated by their
+A material is two float64 records, one row each of ``comps`` (its value: ``factor`` (3),
+``has_matrix``, ``matrix`` (3x3, row-major), then per component its ``COMP_*`` kind and
+``COMP_PARAMS`` parameters; :data:`COMP_COLS` columns) and ``lobes`` (its sampling: the
+number of lobes, then per lobe its ``LOBE_*`` kind, weight, ``alpha_x``, ``alpha_y``,
+rotation (radians) and sampler index; :data:`LOBE_COLS` columns). ``ts`` holds the table
+samplers (float64: :data:`SAMPLER_HEADER` numbers per sampler, then their node angles, row
+CDFs and solid angles at the header's offsets), ``cell`` their float32 cell CDFs; ``tex``
+the per-hit diffuse colour of textured preview surfaces. One record per material, passed
+as one array, keeps the calls between these functions cheap: a tuple of nine arrays
+passed by value cost more than a Lambert sample itself. Measured tables are evaluated by their
 own compiled lookup (:mod:`usd_brdf.table.lookup`, called by :mod:`.wavefront` on all the
 directions of a bounce at once): inlining the quadrilinear lookup here cost minutes of
 compilation. Values of OpenPBR and other models without analytic components here come from
@@ -34,6 +41,13 @@ MAX_COMPONENTS = 4
 MAX_LOBES = 4
 COMP_PARAMS = 12
 LOBE_PARAMS = 4            # alpha_x, alpha_y, rotation (radians), sampler index
+COMP_HEAD = 13             # factor (3), has_matrix, matrix (9)
+COMP_STRIDE = 1 + COMP_PARAMS
+COMP_COLS = COMP_HEAD + MAX_COMPONENTS * COMP_STRIDE
+LOBE_STRIDE = 2 + LOBE_PARAMS        # kind, weight, parameters
+LOBE_COLS = 1 + MAX_LOBES * LOBE_STRIDE
+SAMPLER_HEADER = 10        # isotropic, theta_o nodes, phi_o nodes, n_theta, n_phi, offsets of
+#                            theta_o, phi_o, row_cdf (in ts), cell_cdf (in cell), omega (in ts)
 ROUGHNESS_MIN = 0.001      # models.preview.ROUGHNESS_MIN
 INV_PI = 1.0 / np.pi
 TWO_PI = 2.0 * np.pi
@@ -107,8 +121,8 @@ def _rotate(x, y, angle):
 @njit(**_opts)
 def _sampler_node(ts, s, wox, woy, woz):
     """table.sampling.TableSampler._node: the outgoing node and the azimuth to rotate by."""
-    ints = ts[0]
-    iso, n_to, n_po = ints[s, 0], ints[s, 1], ints[s, 2]
+    h = SAMPLER_HEADER * s
+    iso, n_to, n_po = ts[h] != 0.0, int(ts[h + 1]), int(ts[h + 2])
     theta = np.arccos(min(max(woz, -1.0), 1.0))
     phi = np.arctan2(woy, wox)
     phi = phi + TWO_PI if phi < 0.0 else phi              # np.mod(phi, 2 pi), as the numpy sampler
@@ -120,12 +134,13 @@ def _sampler_node(ts, s, wox, woy, woz):
 
 
 @njit(**_opts)
-def table_sample(ts, s, wox, woy, woz, u1, u2):
+def table_sample(ts, cell, s, wox, woy, woz, u1, u2):
     """TableSampler.sample for one ``wo``: a local direction (possibly below the horizon)."""
-    ints, f64, cell = ts[0], ts[1], ts[2]
-    iso, n_theta, n_phi = ints[s, 0], ints[s, 3], ints[s, 4]
+    f64 = ts
+    h = SAMPLER_HEADER * s
+    iso, n_theta, n_phi = ts[h] != 0.0, int(ts[h + 3]), int(ts[h + 4])
     node, rot = _sampler_node(ts, s, wox, woy, woz)
-    row0 = ints[s, 7] + node * (n_theta + 1)
+    row0 = int(ts[h + 7]) + node * (n_theta + 1)
     lo, hi = 0, n_theta + 1                     # count of row_cdf entries <= u1 (a sorted row)
     while lo < hi:
         mid = (lo + hi) >> 1
@@ -136,7 +151,7 @@ def table_sample(ts, s, wox, woy, woz, u1, u2):
     i = min(max(lo - 1, 0), n_theta - 1)
     a_, b_ = f64[row0 + i], f64[row0 + i + 1]
     v1 = min(max((u1 - a_) / max(b_ - a_, 1e-300), 0.0), 1.0)
-    c0 = ints[s, 8] + (node * n_theta + i) * (n_phi + 1)
+    c0 = int(ts[h + 8]) + (node * n_theta + i) * (n_phi + 1)
     lo, hi = 0, n_phi + 1
     while lo < hi:
         mid = (lo + hi) >> 1
@@ -159,12 +174,13 @@ def table_sample(ts, s, wox, woy, woz, u1, u2):
 
 
 @njit(**_opts)
-def table_pdf(ts, s, ix, iy, iz, wox, woy, woz):
+def table_pdf(ts, cell, s, ix, iy, iz, wox, woy, woz):
     """TableSampler.pdf for one pair; 0 below the horizon."""
     if iz <= 0.0:
         return 0.0
-    ints, f64, cell = ts[0], ts[1], ts[2]
-    iso, n_theta, n_phi = ints[s, 0], ints[s, 3], ints[s, 4]
+    f64 = ts
+    h = SAMPLER_HEADER * s
+    iso, n_theta, n_phi = ts[h] != 0.0, int(ts[h + 3]), int(ts[h + 4])
     node, rot = _sampler_node(ts, s, wox, woy, woz)
     x, y = (ix, iy) if not iso else _rotate(ix, iy, -rot)
     theta = np.arccos(min(max(iz, -1.0), 1.0))
@@ -172,11 +188,11 @@ def table_pdf(ts, s, ix, iy, iz, wox, woy, woz):
     phi = phi + TWO_PI if phi < 0.0 else phi              # np.mod(phi, 2 pi), as the numpy sampler
     i = min(max(int(theta / (0.5 * np.pi) * n_theta), 0), n_theta - 1)
     j = min(max(int(phi / TWO_PI * n_phi), 0), n_phi - 1)
-    row0 = ints[s, 7] + node * (n_theta + 1)
+    row0 = int(ts[h + 7]) + node * (n_theta + 1)
     p_row = f64[row0 + i + 1] - f64[row0 + i]
-    c0 = ints[s, 8] + (node * n_theta + i) * (n_phi + 1)
+    c0 = int(ts[h + 8]) + (node * n_theta + i) * (n_phi + 1)
     p_in_row = np.float64(cell[c0 + j + 1]) - np.float64(cell[c0 + j])
-    return p_row * p_in_row / f64[ints[s, 9] + i]
+    return p_row * p_in_row / f64[int(ts[h + 9]) + i]
 
 
 # --- GGX visible normals ----------------------------------------------------------------
@@ -230,8 +246,10 @@ def ggx_pdf(ix, iy, iz, ox, oy, oz, ax, ay):
 
 
 @njit(**_opts)
-def _component(kind, par, ix, iy, iz, ox, oy, oz, tex, k, out, q):
-    """Adds component ``kind``'s ``f`` (both directions above the horizon) into ``out[q]``."""
+def _component(kind, rec, b, ix, iy, iz, ox, oy, oz, tex, k, out, q):
+    """Adds component ``kind``'s ``f`` (both directions above the horizon; parameters
+    ``rec[b:b + COMP_PARAMS]``) into ``out[q]``."""
+    par = rec[b:b + COMP_PARAMS]
     if kind == COMP_LAMBERT:
         for c in range(3):
             out[q, c] += par[c] / np.pi
@@ -278,76 +296,78 @@ def _component(kind, par, ix, iy, iz, ox, oy, oz, tex, k, out, q):
 
 
 @njit(**_opts)
-def bsdf_eval(mat, m, ix, iy, iz, ox, oy, oz, tex, k, out, q):
+def bsdf_eval(comps, m, ix, iy, iz, ox, oy, oz, tex, k, out, q):
     """``out[q]`` = material ``m``'s ``f(wi, wo)`` (Bsdf.eval; 0 where either is below the horizon)
     for materials of analytic components (``eval_compiled``); ``tex[k]``: the hit's texture colour."""
-    comp_kind, comp_par, factor, matrix, has_matrix = mat[0], mat[1], mat[2], mat[3], mat[4]
+    rec = comps[m]
     for c in range(3):
         out[q, c] = 0.0
     if not (iz > 0.0 and oz > 0.0):
         return
-    for j in range(comp_kind.shape[1]):
-        kind = comp_kind[m, j]
+    for j in range(MAX_COMPONENTS):
+        b = COMP_HEAD + j * COMP_STRIDE
+        kind = int(rec[b])
         if kind == COMP_NONE:
             break
-        _component(kind, comp_par[m, j], ix, iy, iz, ox, oy, oz, tex, k, out, q)
+        _component(kind, rec, b + 1, ix, iy, iz, ox, oy, oz, tex, k, out, q)
     for c in range(3):
-        out[q, c] = out[q, c] * factor[m, c]
-    if has_matrix[m]:
+        out[q, c] = out[q, c] * rec[c]
+    if rec[3] != 0.0:
         r, g, b = out[q, 0], out[q, 1], out[q, 2]
         for c in range(3):
-            out[q, c] = max(r * matrix[m, c, 0] + g * matrix[m, c, 1] + b * matrix[m, c, 2], 0.0)
+            out[q, c] = max(r * rec[4 + 3 * c] + g * rec[5 + 3 * c] + b * rec[6 + 3 * c], 0.0)
 
 
 @njit(**_opts)
-def _lobe_pdf(kind, par, tab, ix, iy, iz, ox, oy, oz):
+def _lobe_pdf(kind, ax, ay, angle, sampler, ts, cell, ix, iy, iz, ox, oy, oz):
     if kind == LOBE_COSINE:
         return max(iz, 0.0) * INV_PI
     if kind == LOBE_GGX:
-        if par[2] != 0.0:
-            ix, iy = _rotate(ix, iy, -par[2])
-            ox, oy = _rotate(ox, oy, -par[2])
-        return ggx_pdf(ix, iy, iz, ox, oy, oz, par[0], par[1])
-    return table_pdf(tab, int(par[3]), ix, iy, iz, ox, oy, oz)
+        if angle != 0.0:
+            ix, iy = _rotate(ix, iy, -angle)
+            ox, oy = _rotate(ox, oy, -angle)
+        return ggx_pdf(ix, iy, iz, ox, oy, oz, ax, ay)
+    return table_pdf(ts, cell, sampler, ix, iy, iz, ox, oy, oz)
 
 
 @njit(**_opts)
-def bsdf_pdf(mat, tab, m, ix, iy, iz, ox, oy, oz):
+def bsdf_pdf(lobes, ts, cell, m, ix, iy, iz, ox, oy, oz):
     """Bsdf.pdf: the lobe mixture's density per steradian of ``wi`` given ``wo``."""
-    lobe_kind, lobe_w, lobe_par, n_lobes = mat[5], mat[6], mat[7], mat[8]
+    rec = lobes[m]
     total = 0.0
-    for j in range(n_lobes[m]):
-        total += lobe_w[m, j] * _lobe_pdf(lobe_kind[m, j], lobe_par[m, j], tab, ix, iy, iz, ox, oy, oz)
+    for j in range(int(rec[0])):
+        b = 1 + j * LOBE_STRIDE
+        total += rec[b + 1] * _lobe_pdf(int(rec[b]), rec[b + 2], rec[b + 3], rec[b + 4], int(rec[b + 5]), ts, cell,
+                                        ix, iy, iz, ox, oy, oz)
     return total if (iz > 0.0 and oz > 0.0) else 0.0
 
 
 @njit(**_opts)
-def bsdf_sample(mat, tab, m, ox, oy, oz, u_lobe, u1, u2):
+def bsdf_sample(lobes, ts, cell, m, ox, oy, oz, u_lobe, u1, u2):
     """Bsdf.sample: ``(wi_x, wi_y, wi_z, pdf, valid)`` (pdf 0 when not valid)."""
-    lobe_kind, lobe_w, lobe_par, n_lobes = mat[5], mat[6], mat[7], mat[8]
-    n = n_lobes[m]
+    rec = lobes[m]
+    n = int(rec[0])
     edge = 0.0
     choice = 0
     for j in range(n):                          # searchsorted(cumsum(weights), u, "right")
-        edge += lobe_w[m, j]
+        edge += rec[2 + j * LOBE_STRIDE]
         if edge <= u_lobe:
             choice = j + 1
-    choice = min(choice, n - 1)
-    kind = lobe_kind[m, choice]
-    par = lobe_par[m, choice]
+    b = 1 + min(choice, n - 1) * LOBE_STRIDE
+    kind, angle = int(rec[b]), rec[b + 4]
     if kind == LOBE_COSINE:
         r, phi = np.sqrt(u1), TWO_PI * u2
         x, y, z = r * np.cos(phi), r * np.sin(phi), np.sqrt(max(1.0 - u1, 0.0))
     elif kind == LOBE_GGX:
-        a, b = ox, oy
-        if par[2] != 0.0:
-            a, b = _rotate(ox, oy, -par[2])
-        x, y, z = ggx_sample(a, b, oz, par[0], par[1], u1, u2)
-        if par[2] != 0.0:
-            x, y = _rotate(x, y, par[2])
+        a, c = ox, oy
+        if angle != 0.0:
+            a, c = _rotate(ox, oy, -angle)
+        x, y, z = ggx_sample(a, c, oz, rec[b + 2], rec[b + 3], u1, u2)
+        if angle != 0.0:
+            x, y = _rotate(x, y, angle)
     else:
-        x, y, z = table_sample(tab, int(par[3]), ox, oy, oz, u1, u2)
-    pdf = bsdf_pdf(mat, tab, m, x, y, z, ox, oy, oz)
+        x, y, z = table_sample(ts, cell, int(rec[b + 5]), ox, oy, oz, u1, u2)
+    pdf = bsdf_pdf(lobes, ts, cell, m, x, y, z, ox, oy, oz)
     valid = z > 0.0 and oz > 0.0 and pdf > 0.0 and np.isfinite(x) and np.isfinite(y) and np.isfinite(z)
     return x, y, z, (pdf if valid else 0.0), valid
 
@@ -356,24 +376,24 @@ def bsdf_sample(mat, tab, m, ox, oy, oz, u_lobe, u1, u2):
 
 
 @njit(**_opts)
-def sample_many(mat, tab, m, wo, u_lobe, u1, u2, wi_out, pdf_out, valid_out):
+def sample_many(lobes, ts, cell, m, wo, u_lobe, u1, u2, wi_out, pdf_out, valid_out):
     """:func:`bsdf_sample` of material ``m`` for every row of ``wo``."""
     for k in range(len(wo)):
-        x, y, z, pdf, valid = bsdf_sample(mat, tab, m, wo[k, 0], wo[k, 1], wo[k, 2], u_lobe[k], u1[k], u2[k])
+        x, y, z, pdf, valid = bsdf_sample(lobes, ts, cell, m, wo[k, 0], wo[k, 1], wo[k, 2], u_lobe[k], u1[k], u2[k])
         wi_out[k, 0], wi_out[k, 1], wi_out[k, 2] = x, y, z
         pdf_out[k] = pdf
         valid_out[k] = valid
 
 
 @njit(**_opts)
-def pdf_many(mat, tab, m, wi, wo, out):
+def pdf_many(lobes, ts, cell, m, wi, wo, out):
     """:func:`bsdf_pdf` of material ``m`` for every row pair."""
     for k in range(len(wo)):
-        out[k] = bsdf_pdf(mat, tab, m, wi[k, 0], wi[k, 1], wi[k, 2], wo[k, 0], wo[k, 1], wo[k, 2])
+        out[k] = bsdf_pdf(lobes, ts, cell, m, wi[k, 0], wi[k, 1], wi[k, 2], wo[k, 0], wo[k, 1], wo[k, 2])
 
 
 @njit(**_opts)
-def eval_many(mat, m, wi, wo, tex, out):
+def eval_many(comps, m, wi, wo, tex, out):
     """:func:`bsdf_eval` of material ``m`` (analytic components) for every row pair."""
     for k in range(len(wo)):
-        bsdf_eval(mat, m, wi[k, 0], wi[k, 1], wi[k, 2], wo[k, 0], wo[k, 1], wo[k, 2], tex, k, out, k)
+        bsdf_eval(comps, m, wi[k, 0], wi[k, 1], wi[k, 2], wo[k, 0], wo[k, 1], wo[k, 2], tex, k, out, k)

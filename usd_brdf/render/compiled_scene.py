@@ -25,8 +25,8 @@ from .lights import DomeLight
 
 @dataclass(frozen=True)
 class Packed:
-    mat: tuple          # compiled_bsdf's material arrays
-    tab: tuple          # the table samplers
+    mat: tuple          # compiled_bsdf's material records (comps, lobes)
+    tab: tuple          # the table samplers (ts, cell)
     dome: tuple         # (alias records, p_cell, flat, w, h, rows, to_world) of the scene's DomeLight, or dummies
     dome_index: int     # the dome's index among the tracer's lights, -1 without one
     compiled: np.ndarray  # (M,) bool: materials whose value the kernel computes (else their numpy eval)
@@ -47,11 +47,13 @@ class _Samplers:
         return len(self.samplers) - 1
 
     def arrays(self) -> tuple:
-        """``(ts_int (S, 10), ts_f64, ts_cell)``: per sampler isotropic, outgoing nodes in theta
-        and phi, incident cells in theta and phi, and the offsets of theta_o, phi_o, row_cdf
-        and omega in ``ts_f64``, of cell_cdf in ``ts_cell`` (float32)."""
+        """``(ts, cell)`` of :mod:`.compiled_bsdf`: ``ts`` float64, first a header of
+        ``SAMPLER_HEADER`` numbers per sampler (isotropic, outgoing nodes in theta and phi,
+        incident cells in theta and phi, the offsets of theta_o, phi_o, row_cdf in ``ts``, of
+        cell_cdf in ``cell``, of omega in ``ts``), then their arrays; ``cell`` the float32 cell CDFs."""
+        head = cb.SAMPLER_HEADER * max(len(self.samplers), 1)
         rows, f64, cells = [], [np.zeros(1)], [np.zeros(1, np.float32)]
-        n_f, n_c = 1, 1
+        n_f, n_c = head + 1, 1
         for s in self.samplers:
             off_to, off_po = n_f, n_f + len(s.theta_o)
             off_row = off_po + len(s.phi_o)
@@ -63,7 +65,8 @@ class _Samplers:
                          off_to, off_po, off_row, n_c, off_omega])
             cells.append(np.ascontiguousarray(s.cell_cdf, np.float32).ravel())
             n_c += s.cell_cdf.size
-        return (np.array(rows or [[0] * 10], np.int64).reshape(-1, 10), np.concatenate(f64), np.concatenate(cells))
+        header = np.array(rows or [[0] * cb.SAMPLER_HEADER], np.float64).ravel()
+        return np.concatenate([header] + f64), np.concatenate(cells)
 
 
 def _lobe(lobe, tables: _Samplers):
@@ -123,8 +126,24 @@ def pack_materials(materials) -> tuple[tuple, tuple, np.ndarray, np.ndarray] | s
             lobe_kind[i, j], lobe_par[i, j] = found
             lobe_w[i, j] = weight
         n_lobes[i] = len(material.bsdf.lobes)
-    mat = (comp_kind, comp_par, factor, matrix, has_matrix, lobe_kind, lobe_w, lobe_par, n_lobes)
-    return mat, tables.arrays(), compiled, textured
+    return _records(comp_kind, comp_par, factor, matrix, has_matrix, lobe_kind, lobe_w, lobe_par, n_lobes), \
+        tables.arrays(), compiled, textured
+
+
+def _records(comp_kind, comp_par, factor, matrix, has_matrix, lobe_kind, lobe_w, lobe_par, n_lobes) -> tuple:
+    """``(comps, lobes)``: one float64 row per material (:mod:`.compiled_bsdf`'s layout)."""
+    m = len(n_lobes)
+    comps = np.zeros((m, cb.COMP_COLS))
+    comps[:, 0:3], comps[:, 3], comps[:, 4:13] = factor, has_matrix, matrix.reshape(m, 9)
+    for j in range(cb.MAX_COMPONENTS):
+        b = cb.COMP_HEAD + j * cb.COMP_STRIDE
+        comps[:, b], comps[:, b + 1:b + cb.COMP_STRIDE] = comp_kind[:, j], comp_par[:, j]
+    lobes = np.zeros((m, cb.LOBE_COLS))
+    lobes[:, 0] = n_lobes
+    for j in range(cb.MAX_LOBES):
+        b = 1 + j * cb.LOBE_STRIDE
+        lobes[:, b], lobes[:, b + 1], lobes[:, b + 2:b + cb.LOBE_STRIDE] = lobe_kind[:, j], lobe_w[:, j], lobe_par[:, j]
+    return comps, lobes
 
 
 def pack(tracer) -> Packed | str:

@@ -17,8 +17,12 @@ def bounce_uniforms(stream, pid, depth: int, candidates: int) -> np.ndarray:
     estimators use with ``candidates`` are drawn (the rest stay 0). A value does not depend
     on which others are drawn with it."""
     u = np.zeros((len(pid), rng.DIMS_PER_BOUNCE))
-    extra = max(candidates - 1, 0)
-    for k0, k in ((0, rng.RIS_LIGHT + 2 * extra), (rng.RIS_BSDF, 2 * extra), (rng.RIS_LOBE, extra)):
-        if k:
-            u[:, k0:k0 + k] = stream.uniforms(pid, rng.bounce_dim(depth, k0), k)
+    stream.columns(pid, rng.bounce_dim(depth, 0), bounce_columns(candidates), u)
     return u
+
+
+def bounce_columns(candidates: int) -> np.ndarray:
+    """The offsets within a bounce's dimensions (:mod:`.rng`) the estimators draw with ``candidates``."""
+    extra = max(candidates - 1, 0)
+    return np.array([k0 + j for k0, k in ((0, rng.RIS_LIGHT + 2 * extra), (rng.RIS_BSDF, 2 * extra),
+                                          (rng.RIS_LOBE, extra)) for j in range(k)], np.int64)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .sobol import layout, zsobol
+from .sobol import layout, zsobol, zsobol_columns
 
 DIMS_PER_BOUNCE = 24
 CAMERA_DIMS = 2             # pixel jitter (a 2D pair); bounce b starts at CAMERA_DIMS + b * DIMS_PER_BOUNCE
@@ -99,6 +99,12 @@ class IndependentStream:
     def uniforms(self, path: np.ndarray, dim0: int, k: int) -> np.ndarray:
         return uniforms(self.seed, path, dim0, k)
 
+    def columns(self, path: np.ndarray, dim0: int, cols: np.ndarray, out: np.ndarray) -> None:
+        """``out[:, c] = uniform(seed, path, dim0 + c)`` for every ``c`` of ``cols``."""
+        path = np.asarray(path, dtype=np.uint64)
+        for c in cols:
+            _uniforms(np.uint64(self.seed & 0xFFFFFFFFFFFFFFFF), path, dim0 + int(c), 1, out[:, c:c + 1])
+
 
 class ZSobolStream:
     """The Morton-ordered Owen-scrambled Sobol' stream (:func:`.sobol.zsobol`) of a
@@ -113,6 +119,11 @@ class ZSobolStream:
         spp = np.uint64(self.spp)
         return zsobol(self.seed, (path // spp).astype(np.int64), (path % spp).astype(np.int64),
                       self.width, self.height, self.spp, dim0, k)
+
+    def columns(self, path: np.ndarray, dim0: int, cols: np.ndarray, out: np.ndarray) -> None:
+        """``out[:, c]`` = dimension ``dim0 + c`` for every ``c`` of ``cols`` (increasing), in one
+        compiled pass (:func:`.sobol.zsobol_columns`; the values of :meth:`uniforms`)."""
+        zsobol_columns(self.seed, path, self.width, self.height, self.spp, dim0, cols, out)
 
 
 def stream(sampler: str, seed: int, width: int, height: int, spp: int):

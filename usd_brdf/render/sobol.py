@@ -97,16 +97,30 @@ def owen_scramble(v, seed):
     return _reverse32(v)
 
 
+def pascal_bytes(c: np.ndarray) -> np.ndarray:
+    """``(4, 256)`` uint32: entry ``[b, x]`` is dimension 1's matrix times the byte ``x`` at index
+    bits ``8b .. 8b + 7`` (the XOR of the columns of its set bits), so the product with a 32-bit
+    index is four lookups instead of a loop over its bits."""
+    out = np.zeros((4, 256), dtype=np.uint32)
+    for b in range(4):
+        for x in range(256):
+            v = 0
+            for j in range(8):
+                if (x >> j) & 1:
+                    v ^= int(c[1, 8 * b + j])
+            out[b, x] = v
+    return out
+
+
+_PASCAL = pascal_bytes(_C)
+
+
 @njit(cache=True, nogil=True, inline="always")
-def _sobol_bits(c, dim, a):
-    v = np.uint64(0)
-    j = 0
-    while a != np.uint64(0):
-        if a & np.uint64(1):
-            v ^= np.uint64(c[dim, j])
-        a >>= np.uint64(1)
-        j += 1
-    return v
+def _pascal(tab, a):
+    """Dimension 1 (the Pascal matrix) of the index ``a``'s low 32 bits, by :func:`pascal_bytes`."""
+    m = np.uint64(255)
+    return np.uint64(tab[0, a & m] ^ tab[1, (a >> np.uint64(8)) & m] ^ tab[2, (a >> np.uint64(16)) & m]
+                     ^ tab[3, (a >> np.uint64(24)) & m])
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -146,15 +160,36 @@ def _shuffled_index(morton, log2_spp, n_digits, pair_key, perms):
     return index
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _pair_key(seed_key, pair):
+    return _mix64(seed_key ^ (np.uint64(pair + 1) * np.uint64(0x9E3779B97F4A7C15)))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _scramble(index, pair_key):
+    """The pair's Owen-scramble seeds: index bits above 32 (a pixel's block lies below them) pick
+    them, so pixels 2^32 points apart get different points although 32-bit matrices ignore those bits."""
+    return _mix64(pair_key + np.uint64(0x9E3779B97F4A7C15) * (np.uint64(1) + (index >> np.uint64(32))))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _coordinate(index, scramble, comp, tab):
+    """Coordinate ``comp`` (0 or 1) of the pair's point at the shuffled ``index``, scrambled, in [0, 1)."""
+    if comp == 0:
+        bits = _reverse32(index)                        # dimension 0's matrix is the bit reversal
+        seed = scramble
+    else:
+        bits = _pascal(tab, index)
+        seed = scramble >> np.uint64(32)
+    return owen_scramble(bits, seed) * (1.0 / 4294967296.0)
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
-def _zsobol(seed_key, pixel, sample, width, log2_spp, n_digits, dim0, k, c, perms, out):
-    scale = 1.0 / 4294967296.0
-    golden = np.uint64(0x9E3779B97F4A7C15)
-    low32 = np.uint64(0xFFFFFFFF)
+def _zsobol(seed_key, pixel, sample, width, log2_spp, n_digits, dim0, k, tab, perms, out):
     pair0 = dim0 // 2
     keys = np.empty((dim0 + k + 1) // 2 - pair0, np.uint64)          # per pair: independent of the pixel
     for q in range(len(keys)):
-        keys[q] = _mix64(seed_key ^ (np.uint64(pair0 + q + 1) * golden))
+        keys[q] = _pair_key(seed_key, pair0 + q)
     for i in range(len(pixel)):
         px = np.uint64(pixel[i] % width)
         py = np.uint64(pixel[i] // width)
@@ -165,19 +200,35 @@ def _zsobol(seed_key, pixel, sample, width, log2_spp, n_digits, dim0, k, c, perm
             pair = dim // 2
             pair_key = keys[pair - pair0]
             index = _shuffled_index(morton, log2_spp, n_digits, pair_key, perms)
-            # Index bits above 32 (a pixel's block lies below them) pick the scramble: pixels
-            # 2^32 points apart get different points although 32-bit matrices ignore those bits.
-            scramble = _mix64(pair_key + golden * (np.uint64(1) + (index >> np.uint64(32))))
+            scramble = _scramble(index, pair_key)
             comp = dim - 2 * pair
             while comp < 2 and j < k:
-                if comp == 0 and index <= low32:
-                    bits = _reverse32(index)                 # dimension 0's matrix is the bit reversal
-                else:
-                    bits = _sobol_bits(c, comp, index)
-                seed = scramble if comp == 0 else scramble >> np.uint64(32)
-                out[i, j] = owen_scramble(bits, seed) * scale
+                out[i, j] = _coordinate(index, scramble, comp, tab)
                 comp += 1
                 j += 1
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _zsobol_columns(seed_key, path, spp, width, log2_spp, n_digits, dim0, cols, tab, perms, out):
+    """``out[i, c] = dimension dim0 + c`` of path ``path[i]`` (``pixel * spp + sample``) for every
+    ``c`` of ``cols`` (increasing); other columns untouched. A pair's shuffled index is computed
+    once for its two coordinates."""
+    keys = np.empty(len(cols), np.uint64)
+    for q in range(len(cols)):
+        keys[q] = _pair_key(seed_key, (dim0 + cols[q]) // 2)
+    for i in range(len(path)):
+        pixel, sample = path[i] // spp, path[i] % spp
+        morton = (_morton2(np.uint64(pixel % width), np.uint64(pixel // width)) << np.uint64(log2_spp)) | sample
+        last_pair = -1
+        index = scramble = np.uint64(0)
+        for q in range(len(cols)):
+            dim = dim0 + cols[q]
+            pair = dim // 2
+            if pair != last_pair:
+                index = _shuffled_index(morton, log2_spp, n_digits, keys[q], perms)
+                scramble = _scramble(index, keys[q])
+                last_pair = pair
+            out[i, cols[q]] = _coordinate(index, scramble, dim - 2 * pair, tab)
 
 
 def layout(width: int, height: int, spp: int) -> tuple[int, int]:
@@ -196,7 +247,20 @@ def zsobol(seed: int, pixel: np.ndarray, sample: np.ndarray, width: int, height:
     ``sample`` (< ``spp``) of the pixels ``pixel`` (row-major index, ``y * width + x``)."""
     log2_spp, n_digits = layout(width, height, spp)
     out = np.empty((len(pixel), k))
-    seed_key = np.uint64(int(seed) & 0xFFFFFFFFFFFFFFFF) ^ np.uint64(0x5A0B01)
-    _zsobol(seed_key, np.ascontiguousarray(pixel, np.int64), np.ascontiguousarray(sample, np.int64), int(width),
-            log2_spp, n_digits, int(dim0), int(k), _C, PERMUTATIONS, out)
+    _zsobol(_seed_key(seed), np.ascontiguousarray(pixel, np.int64), np.ascontiguousarray(sample, np.int64),
+            int(width), log2_spp, n_digits, int(dim0), int(k), _PASCAL, PERMUTATIONS, out)
     return out
+
+
+def zsobol_columns(seed: int, path: np.ndarray, width: int, height: int, spp: int, dim0: int,
+                   cols: np.ndarray, out: np.ndarray) -> None:
+    """Fills ``out[:, c]`` with dimension ``dim0 + c`` of the paths ``path`` (uint64,
+    ``pixel * spp + sample``) for every column ``c`` of ``cols`` (increasing): the values of
+    :func:`zsobol`, in one pass, into an ``(N, K)`` float64 array."""
+    log2_spp, n_digits = layout(width, height, spp)
+    _zsobol_columns(_seed_key(seed), np.ascontiguousarray(path, np.uint64), np.uint64(spp), np.uint64(width),
+                    log2_spp, n_digits, int(dim0), np.ascontiguousarray(cols, np.int64), _PASCAL, PERMUTATIONS, out)
+
+
+def _seed_key(seed: int) -> np.uint64:
+    return np.uint64(int(seed) & 0xFFFFFFFFFFFFFFFF) ^ np.uint64(0x5A0B01)

@@ -76,11 +76,12 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
     density and distance. ``s_need``: the slot's value is needed (the candidate or sample
     can carry light). Directions local (``s_wi``) and world (``s_ww``)."""
     rec, p_cell, flat, dw, dh, drows, rot = dome
+    lobes, (ts, cell) = mat[1], tab
     for k in range(len(mats)):
         m = mats[k]
         ox, oy, oz = wo[k, 0], wo[k, 1], wo[k, 2]
         gx, gy, gz = ng[k, 0], ng[k, 1], ng[k, 2]
-        x, y, z, pdf, valid = bsdf_sample(mat, tab, m, ox, oy, oz, u[k, rng.LOBE_CHOICE], u[k, rng.BSDF_SAMPLE],
+        x, y, z, pdf, valid = bsdf_sample(lobes, ts, cell, m, ox, oy, oz, u[k, rng.LOBE_CHOICE], u[k, rng.BSDF_SAMPLE],
                                           u[k, rng.BSDF_SAMPLE + 1])
         wx, wy, wz = _to_world(frame, k, x, y, z)
         valid = valid and (wx * gx + wy * gy + wz * gz) > 0.0
@@ -109,11 +110,11 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
                 good = (pl > 0.0 and cz > 0.0 and (sx * gx + sy * gy + sz * gz) > 0.0
                         and np.isfinite(a) and np.isfinite(b) and np.isfinite(cz))
                 s_need[k, j] = good
-                s_pb[k, j] = bsdf_pdf(mat, tab, m, a, b, cz, ox, oy, oz) if good else 0.0
+                s_pb[k, j] = bsdf_pdf(lobes, ts, cell, m, a, b, cz, ox, oy, oz) if good else 0.0
             for c in range(1, candidates):
                 j = candidates + c
                 kb = rng.RIS_BSDF + 2 * (c - 1)
-                a, b, cz, pb, bvalid = bsdf_sample(mat, tab, m, ox, oy, oz, u[k, rng.RIS_LOBE + c - 1],
+                a, b, cz, pb, bvalid = bsdf_sample(lobes, ts, cell, m, ox, oy, oz, u[k, rng.RIS_LOBE + c - 1],
                                                    u[k, kb], u[k, kb + 1])
                 sx, sy, sz = _to_world(frame, k, a, b, cz)
                 s_wi[k, j, 0], s_wi[k, j, 1], s_wi[k, j, 2] = a, b, cz
@@ -140,19 +141,20 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
                 and (s_le[k, 1, 0] > 0.0 or s_le[k, 1, 1] > 0.0 or s_le[k, 1, 2] > 0.0)):
             mode[k] = MODE_NEE
             s_need[k, 1] = True
-            s_pb[k, 1] = bsdf_pdf(mat, tab, m, a, b, cz, ox, oy, oz)
+            s_pb[k, 1] = bsdf_pdf(lobes, ts, cell, m, a, b, cz, ox, oy, oz)
 
 
 @njit(**_opts)
 def eval_slots(mat, compiled, mats, s_wi, wo, tex, s_need, s_f):
     """Phase 2 for materials of analytic components: ``s_f`` (1/sr, no cosine) of every needed slot."""
+    comps = mat[0]
     for k in range(len(mats)):
         m = mats[k]
         if not compiled[m]:
             continue
         for j in range(s_need.shape[1]):
             if s_need[k, j]:
-                bsdf_eval(mat, m, s_wi[k, j, 0], s_wi[k, j, 1], s_wi[k, j, 2], wo[k, 0], wo[k, 1], wo[k, 2],
+                bsdf_eval(comps, m, s_wi[k, j, 0], s_wi[k, j, 1], s_wi[k, j, 2], wo[k, 0], wo[k, 1], wo[k, 2],
                           tex, k, s_f[k], j)
 
 
