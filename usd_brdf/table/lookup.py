@@ -1,9 +1,10 @@
 """Compiled multilinear lookup: direction pairs -> folded coordinates -> values.
 
 All kernels are numba-compiled, parallel over queries (``prange``) and cached on
-disk after the first call:
+disk after the first call. Each parallel kernel hands chunks of 256 queries to a
+serial function into which the helpers are inlined (see ``_CHUNK``):
 
-* ``eval_<parameterization>``: the hot path. For each chunk of 256 queries, one
+* ``eval_<parameterization>``: the hot path. For each chunk of queries, one
   loop computes the folded coordinates (vectorised by LLVM: the arctangent below is
   branch-free) and a second interpolates. Pairs with either direction at or below
   the horizon give 0.
@@ -27,6 +28,7 @@ TWO_PI = 2.0 * np.pi
 # Fast-math without "nnan"/"ninf", so comparisons with NaN keep their IEEE meaning
 # (callers reject non-finite inputs before they get here).
 _FAST = {"contract", "arcp", "reassoc", "nsz", "afn"}
+_CHUNK = 256  # queries per parallel task; a chunk's coordinates are computed in one vector loop
 
 
 # --- axis brackets -----------------------------------------------------------------
@@ -127,20 +129,36 @@ def _quadrilinear(x, y, z, w, nodes, starts, sizes, periods, inv_steps, values, 
         out[q, ch] = acc
 
 
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _interp3_range(coords, lo, hi, nodes, starts, sizes, periods, inv_steps, values, out):
+    for q in range(lo, hi):
+        _trilinear(coords[q, 0], coords[q, 1], coords[q, 2],
+                   nodes, starts, sizes, periods, inv_steps, values, out, q)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _interp4_range(coords, lo, hi, nodes, starts, sizes, periods, inv_steps, values, out):
+    for q in range(lo, hi):
+        _quadrilinear(coords[q, 0], coords[q, 1], coords[q, 2], coords[q, 3],
+                      nodes, starts, sizes, periods, inv_steps, values, out, q)
+
+
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
 def interp3(coords, nodes, starts, sizes, periods, inv_steps, values, out):
     """Trilinear lookup of ``values`` ``(cells, C)`` at ``coords`` ``(N, 3)`` into ``out`` ``(N, C)``."""
-    for q in prange(coords.shape[0]):
-        _trilinear(coords[q, 0], coords[q, 1], coords[q, 2],
-                   nodes, starts, sizes, periods, inv_steps, values, out, q)
+    n = coords.shape[0]
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        lo = chunk * _CHUNK
+        _interp3_range(coords, lo, min(n, lo + _CHUNK), nodes, starts, sizes, periods, inv_steps, values, out)
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
 def interp4(coords, nodes, starts, sizes, periods, inv_steps, values, out):
     """Quadrilinear lookup of ``values`` ``(cells, C)`` at ``coords`` ``(N, 4)`` into ``out`` ``(N, C)``."""
-    for q in prange(coords.shape[0]):
-        _quadrilinear(coords[q, 0], coords[q, 1], coords[q, 2], coords[q, 3],
-                      nodes, starts, sizes, periods, inv_steps, values, out, q)
+    n = coords.shape[0]
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        lo = chunk * _CHUNK
+        _interp4_range(coords, lo, min(n, lo + _CHUNK), nodes, starts, sizes, periods, inv_steps, values, out)
 
 
 # --- direction pairs -> folded coordinates -------------------------------------------
@@ -266,7 +284,21 @@ def _below(wi, wo, q, out):
     return True
 
 
-_CHUNK = 256  # queries per task: coordinates for a chunk are computed in one vector loop
+# Each parallel kernel calls one serial chunk function, into which numba inlines the
+# coordinate map and the interpolation. Inlining them into the prange body instead
+# made numba's parfor passes take ~55 s CPU per kernel to compile (first use after
+# install), against ~20 s this way, for lookups ~4% slower; not inlining at all
+# compiles in ~7 s but makes lookups ~25% slower (1M queries, one thread).
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _chunk_incident_outgoing(wi, wo, lo, m, nodes, starts, sizes, periods, inv_steps, values, out):
+    a, b, c, d = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    for k in range(m):
+        a[k], b[k], c[k], d[k] = _io(wi, wo, lo + k)
+    for k in range(m):
+        if not _below(wi, wo, lo + k, out):
+            _quadrilinear(a[k], b[k], c[k], d[k], nodes, starts, sizes, periods, inv_steps, values, out, lo + k)
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
@@ -274,14 +306,18 @@ def eval_incident_outgoing(wi, wo, nodes, starts, sizes, periods, inv_steps, val
     n = wi.shape[0]
     for chunk in prange((n + _CHUNK - 1) // _CHUNK):
         lo = chunk * _CHUNK
-        m = min(n, lo + _CHUNK) - lo
-        a, b, c, d = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
-        for k in range(m):
-            a[k], b[k], c[k], d[k] = _io(wi, wo, lo + k)
-        for k in range(m):
-            if not _below(wi, wo, lo + k, out):
-                _quadrilinear(a[k], b[k], c[k], d[k], nodes, starts, sizes, periods, inv_steps,
-                              values, out, lo + k)
+        _chunk_incident_outgoing(wi, wo, lo, min(n, lo + _CHUNK) - lo,
+                                nodes, starts, sizes, periods, inv_steps, values, out)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _chunk_incident_outgoing_isotropic(wi, wo, lo, m, nodes, starts, sizes, periods, inv_steps, values, out):
+    a, b, c = np.empty(m), np.empty(m), np.empty(m)
+    for k in range(m):
+        a[k], b[k], c[k] = _io_iso(wi, wo, lo + k)
+    for k in range(m):
+        if not _below(wi, wo, lo + k, out):
+            _trilinear(a[k], b[k], c[k], nodes, starts, sizes, periods, inv_steps, values, out, lo + k)
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
@@ -289,13 +325,18 @@ def eval_incident_outgoing_isotropic(wi, wo, nodes, starts, sizes, periods, inv_
     n = wi.shape[0]
     for chunk in prange((n + _CHUNK - 1) // _CHUNK):
         lo = chunk * _CHUNK
-        m = min(n, lo + _CHUNK) - lo
-        a, b, c = np.empty(m), np.empty(m), np.empty(m)
-        for k in range(m):
-            a[k], b[k], c[k] = _io_iso(wi, wo, lo + k)
-        for k in range(m):
-            if not _below(wi, wo, lo + k, out):
-                _trilinear(a[k], b[k], c[k], nodes, starts, sizes, periods, inv_steps, values, out, lo + k)
+        _chunk_incident_outgoing_isotropic(wi, wo, lo, min(n, lo + _CHUNK) - lo,
+                                          nodes, starts, sizes, periods, inv_steps, values, out)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _chunk_half_difference(wi, wo, lo, m, nodes, starts, sizes, periods, inv_steps, values, out):
+    a, b, c, d = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    for k in range(m):
+        a[k], b[k], c[k], d[k] = _hd(wi, wo, lo + k)
+    for k in range(m):
+        if not _below(wi, wo, lo + k, out):
+            _quadrilinear(a[k], b[k], c[k], d[k], nodes, starts, sizes, periods, inv_steps, values, out, lo + k)
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
@@ -303,14 +344,18 @@ def eval_half_difference(wi, wo, nodes, starts, sizes, periods, inv_steps, value
     n = wi.shape[0]
     for chunk in prange((n + _CHUNK - 1) // _CHUNK):
         lo = chunk * _CHUNK
-        m = min(n, lo + _CHUNK) - lo
-        a, b, c, d = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
-        for k in range(m):
-            a[k], b[k], c[k], d[k] = _hd(wi, wo, lo + k)
-        for k in range(m):
-            if not _below(wi, wo, lo + k, out):
-                _quadrilinear(a[k], b[k], c[k], d[k], nodes, starts, sizes, periods, inv_steps,
-                              values, out, lo + k)
+        _chunk_half_difference(wi, wo, lo, min(n, lo + _CHUNK) - lo,
+                              nodes, starts, sizes, periods, inv_steps, values, out)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _chunk_half_difference_isotropic(wi, wo, lo, m, nodes, starts, sizes, periods, inv_steps, values, out):
+    a, b, c = np.empty(m), np.empty(m), np.empty(m)
+    for k in range(m):
+        a[k], b[k], c[k] = _hd_iso(wi, wo, lo + k)
+    for k in range(m):
+        if not _below(wi, wo, lo + k, out):
+            _trilinear(a[k], b[k], c[k], nodes, starts, sizes, periods, inv_steps, values, out, lo + k)
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
@@ -318,33 +363,44 @@ def eval_half_difference_isotropic(wi, wo, nodes, starts, sizes, periods, inv_st
     n = wi.shape[0]
     for chunk in prange((n + _CHUNK - 1) // _CHUNK):
         lo = chunk * _CHUNK
-        m = min(n, lo + _CHUNK) - lo
-        a, b, c = np.empty(m), np.empty(m), np.empty(m)
-        for k in range(m):
-            a[k], b[k], c[k] = _hd_iso(wi, wo, lo + k)
-        for k in range(m):
-            if not _below(wi, wo, lo + k, out):
-                _trilinear(a[k], b[k], c[k], nodes, starts, sizes, periods, inv_steps, values, out, lo + k)
+        _chunk_half_difference_isotropic(wi, wo, lo, min(n, lo + _CHUNK) - lo,
+                                        nodes, starts, sizes, periods, inv_steps, values, out)
 
 
-@njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
-def coords4(kind, wi, wo, out):
-    """Folded coordinates ``(N, 4)``; kind 0 = incidentOutgoing, 2 = halfDifference."""
-    for q in prange(wi.shape[0]):
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _coords4_range(kind, wi, wo, lo, hi, out):
+    for q in range(lo, hi):
         if kind == 0:
             out[q, 0], out[q, 1], out[q, 2], out[q, 3] = _io(wi, wo, q)
         else:
             out[q, 0], out[q, 1], out[q, 2], out[q, 3] = _hd(wi, wo, q)
 
 
-@njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
-def coords3(kind, wi, wo, out):
-    """Folded coordinates ``(N, 3)``; kind 1 = incidentOutgoingIsotropic, 3 = halfDifferenceIsotropic."""
-    for q in prange(wi.shape[0]):
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def _coords3_range(kind, wi, wo, lo, hi, out):
+    for q in range(lo, hi):
         if kind == 1:
             out[q, 0], out[q, 1], out[q, 2] = _io_iso(wi, wo, q)
         else:
             out[q, 0], out[q, 1], out[q, 2] = _hd_iso(wi, wo, q)
+
+
+@njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
+def coords4(kind, wi, wo, out):
+    """Folded coordinates ``(N, 4)``; kind 0 = incidentOutgoing, 2 = halfDifference."""
+    n = wi.shape[0]
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        lo = chunk * _CHUNK
+        _coords4_range(kind, wi, wo, lo, min(n, lo + _CHUNK), out)
+
+
+@njit(cache=True, parallel=True, error_model="numpy", fastmath=_FAST)
+def coords3(kind, wi, wo, out):
+    """Folded coordinates ``(N, 3)``; kind 1 = incidentOutgoingIsotropic, 3 = halfDifferenceIsotropic."""
+    n = wi.shape[0]
+    for chunk in prange((n + _CHUNK - 1) // _CHUNK):
+        lo = chunk * _CHUNK
+        _coords3_range(kind, wi, wo, lo, min(n, lo + _CHUNK), out)
 
 
 KIND = {
