@@ -24,6 +24,7 @@ from numba import njit
 
 from ..color.luminance import LUMA_REC709
 from ..latlong import bilinear, direction_to_uv, uv_to_direction
+from .prefetch import prefetch
 
 
 @dataclass(frozen=True)
@@ -162,17 +163,58 @@ def sample_one(rec, flat, w, h, rows, rot, u1, u2, rad_out, k):
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def lookup_one(p_cell, flat, w, h, rows, rot, dx, dy, dz, rad_out, k):
-    """Radiance arriving from the world direction ``d`` into ``rad_out[k]``; returns the sampling density."""
-    n_cells = w * rows
+def dome_uv(rot, dx, dy, dz):
+    """The map's ``(u, v, cos(lat))`` of the world direction ``d`` (rotated into the dome's frame)."""
     x = dx * rot[0, 0] + dy * rot[0, 1] + dz * rot[0, 2]
     y = dx * rot[1, 0] + dy * rot[1, 1] + dz * rot[1, 2]
     z = dx * rot[2, 0] + dy * rot[2, 1] + dz * rot[2, 2]
-    u, v, cl = direction_to_uv(x, y, z)
+    return direction_to_uv(x, y, z)
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def lookup_uv(p_cell, flat, w, h, rows, u, v, cl, rad_out, k):
+    """:func:`lookup_one` from the map coordinates :func:`dome_uv` gave."""
+    n_cells = w * rows
     col = int(np.floor(u * w - 0.5)) % w
     row = min(max(int(v * rows), 0), rows - 1)
     bilinear(flat, w, h, u, v, rad_out, k)
     return p_cell[row * w + col] * n_cells / (2.0 * np.pi * np.pi * max(cl, 1e-12))
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def lookup_one(p_cell, flat, w, h, rows, rot, dx, dy, dz, rad_out, k):
+    """Radiance arriving from the world direction ``d`` into ``rad_out[k]``; returns the sampling density."""
+    u, v, cl = dome_uv(rot, dx, dy, dz)
+    return lookup_uv(p_cell, flat, w, h, rows, u, v, cl, rad_out, k)
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def prefetch_lookup(p_cell, flat, w, h, rows, u, v):
+    """Prefetch what :func:`lookup_uv` at ``(u, v)`` will read: the cell's density, the two rows of texels."""
+    x0 = int(np.floor(u * w - 0.5)) % w
+    y0 = min(max(int(v * (h - 1)), 0), h - 1)
+    y1 = min(y0 + 1, h - 1)
+    prefetch(p_cell, min(y0, rows - 1) * w + x0)
+    prefetch(flat, 3 * (y0 * w + x0))
+    prefetch(flat, 3 * (y1 * w + x0))
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def prefetch_alias(rec, w, rows, u1):
+    """Prefetch the alias record :func:`sample_one` with ``u1`` will read."""
+    prefetch(rec, 4 * min(int(u1 * (w * rows)), w * rows - 1))
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def prefetch_sample(rec, flat, w, h, rows, u1):
+    """Prefetch the texels :func:`sample_one` with ``u1`` will read (its alias record is read now)."""
+    n_cells = w * rows
+    x = u1 * n_cells
+    i = min(int(x), n_cells - 1)
+    cell = i if x - i < rec[i, 0] else int(rec[i, 1])
+    row, col = cell // w, cell % w                   # the sample lies between texel rows row, row + 1
+    prefetch(flat, 3 * (row * w + col))
+    prefetch(flat, 3 * (min(row + 1, h - 1) * w + col))
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

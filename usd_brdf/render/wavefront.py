@@ -33,7 +33,7 @@ from numba import njit
 
 from . import rng
 from .compiled_bsdf import bsdf_eval, bsdf_pdf, bsdf_sample
-from .environment import lookup_one, sample_one
+from .environment import dome_uv, lookup_uv, prefetch_alias, prefetch_lookup, prefetch_sample, sample_one
 from .path import FAR
 
 MAX_CANDIDATES = rng.MAX_CANDIDATES
@@ -63,9 +63,12 @@ def _to_world(frame, k, x, y, z):
 MODE_NONE, MODE_RIS, MODE_NEE = 0, 1, 2
 
 
+CHUNK = 32          # vertices per chunk of sample_vertex's passes (their dome data stays in L1)
+
+
 @njit(**_opts)
 def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, wo, mats, u, light_ix,
-                  pre_wi, pre_dist, pre_li, pre_pdf, s_wi, s_ww, s_le, s_pl, s_pb, s_need, s_dist, mode):
+                  pre_wi, pre_dist, pre_li, pre_pdf, s_wi, s_ww, s_le, s_pl, s_pb, s_need, s_dist, mode, s_uv):
     """Phase 1 of a vertex: every direction whose BSDF value the estimator needs, in slots.
 
     Slot 0: the continuation (BSDF sample; ``s_pb`` its density, ``s_need`` its validity,
@@ -74,43 +77,42 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
     c`` (BSDF candidate 0 is slot 0), each with its dome radiance ``s_le`` and dome density
     ``s_pl``; plain NEE (``mode`` NEE) puts the light sample in slot 1 with its radiance,
     density and distance. ``s_need``: the slot's value is needed (the candidate or sample
-    can carry light). Directions local (``s_wi``) and world (``s_ww``)."""
+    can carry light). Directions local (``s_wi``) and world (``s_ww``); ``s_uv`` scratch
+    (the dome map's ``u, v, cos(lat)`` of the BSDF directions).
+
+    Vertices go by chunks of :data:`CHUNK` in three passes, so that the dome's scattered
+    table reads are prefetched a chunk's work ahead of their use: (A) the BSDF samples, the
+    map coordinates of their directions (prefetching their texels) and the alias records of
+    the dome samples; (B) the texels of the dome samples (their alias records now cached);
+    (C) the dome samples and lookups, the densities. Each vertex computes what it did in
+    one pass, in the same order: the values do not depend on the chunking."""
     rec, p_cell, flat, dw, dh, drows, rot = dome
     lobes, (ts, cell) = mat[1], tab
-    for k in range(len(mats)):
-        m = mats[k]
-        ox, oy, oz = wo[k, 0], wo[k, 1], wo[k, 2]
-        gx, gy, gz = ng[k, 0], ng[k, 1], ng[k, 2]
-        x, y, z, pdf, valid = bsdf_sample(lobes, ts, cell, m, ox, oy, oz, u[k, rng.LOBE_CHOICE], u[k, rng.BSDF_SAMPLE],
-                                          u[k, rng.BSDF_SAMPLE + 1])
-        wx, wy, wz = _to_world(frame, k, x, y, z)
-        valid = valid and (wx * gx + wy * gy + wz * gz) > 0.0
-        s_wi[k, 0, 0], s_wi[k, 0, 1], s_wi[k, 0, 2] = x, y, z
-        s_ww[k, 0, 0], s_ww[k, 0, 1], s_ww[k, 0, 2] = wx, wy, wz
-        s_pb[k, 0] = pdf
-        s_need[k, 0] = valid
-        for j in range(1, s_need.shape[1]):
-            s_need[k, j] = False
-        mode[k] = MODE_NONE
-        if n_lights == 0:
-            continue
-        lk = light_ix[k]
-        if lk == dome_index and candidates > 0:
+    n = len(mats)
+    for c0 in range(0, n, CHUNK):
+        c1 = min(c0 + CHUNK, n)
+        for k in range(c0, c1):
+            m = mats[k]
+            ox, oy, oz = wo[k, 0], wo[k, 1], wo[k, 2]
+            gx, gy, gz = ng[k, 0], ng[k, 1], ng[k, 2]
+            x, y, z, pdf, valid = bsdf_sample(lobes, ts, cell, m, ox, oy, oz, u[k, rng.LOBE_CHOICE],
+                                              u[k, rng.BSDF_SAMPLE], u[k, rng.BSDF_SAMPLE + 1])
+            wx, wy, wz = _to_world(frame, k, x, y, z)
+            valid = valid and (wx * gx + wy * gy + wz * gz) > 0.0
+            s_wi[k, 0, 0], s_wi[k, 0, 1], s_wi[k, 0, 2] = x, y, z
+            s_ww[k, 0, 0], s_ww[k, 0, 1], s_ww[k, 0, 2] = wx, wy, wz
+            s_pb[k, 0] = pdf
+            s_need[k, 0] = valid
+            for j in range(1, s_need.shape[1]):
+                s_need[k, j] = False
+            mode[k] = MODE_NONE
+            if n_lights == 0 or light_ix[k] != dome_index:
+                continue
+            if candidates == 0:
+                prefetch_alias(rec, dw, drows, u[k, rng.LIGHT_SAMPLE])
+                continue
             mode[k] = MODE_RIS
-            s_pl[k, 0] = lookup_one(p_cell, flat, dw, dh, drows, rot, wx, wy, wz, s_le[k], 0)
-            for c in range(candidates):
-                j = 1 + c
-                kd = rng.LIGHT_SAMPLE if c == 0 else rng.RIS_LIGHT + 2 * (c - 1)
-                sx, sy, sz, pl = sample_one(rec, flat, dw, dh, drows, rot, u[k, kd], u[k, kd + 1],
-                                            s_le[k], j)
-                a, b, cz = _to_local(frame, k, sx, sy, sz)
-                s_ww[k, j, 0], s_ww[k, j, 1], s_ww[k, j, 2] = sx, sy, sz
-                s_wi[k, j, 0], s_wi[k, j, 1], s_wi[k, j, 2] = a, b, cz
-                s_pl[k, j] = pl
-                good = (pl > 0.0 and cz > 0.0 and (sx * gx + sy * gy + sz * gz) > 0.0
-                        and np.isfinite(a) and np.isfinite(b) and np.isfinite(cz))
-                s_need[k, j] = good
-                s_pb[k, j] = bsdf_pdf(lobes, ts, cell, m, a, b, cz, ox, oy, oz) if good else 0.0
+            _uv_slot(p_cell, flat, dw, dh, drows, rot, wx, wy, wz, s_uv, k, 0)
             for c in range(1, candidates):
                 j = candidates + c
                 kb = rng.RIS_BSDF + 2 * (c - 1)
@@ -119,29 +121,75 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
                 sx, sy, sz = _to_world(frame, k, a, b, cz)
                 s_wi[k, j, 0], s_wi[k, j, 1], s_wi[k, j, 2] = a, b, cz
                 s_ww[k, j, 0], s_ww[k, j, 1], s_ww[k, j, 2] = sx, sy, sz
-                s_pl[k, j] = lookup_one(p_cell, flat, dw, dh, drows, rot, sx, sy, sz, s_le[k], j)
-                good = bvalid and pb > 0.0 and (sx * gx + sy * gy + sz * gz) > 0.0
-                s_need[k, j] = good
-                s_pb[k, j] = pb if good else 0.0
+                s_pb[k, j] = pb
+                s_need[k, j] = bvalid
+                _uv_slot(p_cell, flat, dw, dh, drows, rot, sx, sy, sz, s_uv, k, j)
+            for c in range(candidates):
+                kd = rng.LIGHT_SAMPLE if c == 0 else rng.RIS_LIGHT + 2 * (c - 1)
+                prefetch_alias(rec, dw, drows, u[k, kd])
+        if n_lights == 0:
             continue
-        if lk == dome_index:
-            sx, sy, sz, pl = sample_one(rec, flat, dw, dh, drows, rot, u[k, rng.LIGHT_SAMPLE],
-                                        u[k, rng.LIGHT_SAMPLE + 1], s_le[k], 1)
-            dist = np.inf
-        else:
-            sx, sy, sz, pl, dist = pre_wi[k, 0], pre_wi[k, 1], pre_wi[k, 2], pre_pdf[k], pre_dist[k]
-            for c in range(3):
-                s_le[k, 1, c] = pre_li[k, c]
-        a, b, cz = _to_local(frame, k, sx, sy, sz)
-        s_wi[k, 1, 0], s_wi[k, 1, 1], s_wi[k, 1, 2] = a, b, cz
-        s_ww[k, 1, 0], s_ww[k, 1, 1], s_ww[k, 1, 2] = sx, sy, sz
-        s_pl[k, 1] = pl
-        s_dist[k] = dist
-        if (pl > 0.0 and cz > 0.0 and (sx * gx + sy * gy + sz * gz) > 0.0
-                and (s_le[k, 1, 0] > 0.0 or s_le[k, 1, 1] > 0.0 or s_le[k, 1, 2] > 0.0)):
-            mode[k] = MODE_NEE
-            s_need[k, 1] = True
-            s_pb[k, 1] = bsdf_pdf(lobes, ts, cell, m, a, b, cz, ox, oy, oz)
+        for k in range(c0, c1):
+            if light_ix[k] == dome_index:
+                for c in range(max(candidates, 1)):
+                    kd = rng.LIGHT_SAMPLE if c == 0 else rng.RIS_LIGHT + 2 * (c - 1)
+                    prefetch_sample(rec, flat, dw, dh, drows, u[k, kd])
+        for k in range(c0, c1):
+            m = mats[k]
+            ox, oy, oz = wo[k, 0], wo[k, 1], wo[k, 2]
+            gx, gy, gz = ng[k, 0], ng[k, 1], ng[k, 2]
+            lk = light_ix[k]
+            if lk == dome_index and candidates > 0:
+                s_pl[k, 0] = lookup_uv(p_cell, flat, dw, dh, drows, s_uv[k, 0, 0], s_uv[k, 0, 1], s_uv[k, 0, 2],
+                                       s_le[k], 0)
+                for c in range(candidates):
+                    j = 1 + c
+                    kd = rng.LIGHT_SAMPLE if c == 0 else rng.RIS_LIGHT + 2 * (c - 1)
+                    sx, sy, sz, pl = sample_one(rec, flat, dw, dh, drows, rot, u[k, kd], u[k, kd + 1], s_le[k], j)
+                    a, b, cz = _to_local(frame, k, sx, sy, sz)
+                    s_ww[k, j, 0], s_ww[k, j, 1], s_ww[k, j, 2] = sx, sy, sz
+                    s_wi[k, j, 0], s_wi[k, j, 1], s_wi[k, j, 2] = a, b, cz
+                    s_pl[k, j] = pl
+                    good = (pl > 0.0 and cz > 0.0 and (sx * gx + sy * gy + sz * gz) > 0.0
+                            and np.isfinite(a) and np.isfinite(b) and np.isfinite(cz))
+                    s_need[k, j] = good
+                    s_pb[k, j] = bsdf_pdf(lobes, ts, cell, m, a, b, cz, ox, oy, oz) if good else 0.0
+                for c in range(1, candidates):
+                    j = candidates + c
+                    sx, sy, sz = s_ww[k, j, 0], s_ww[k, j, 1], s_ww[k, j, 2]
+                    s_pl[k, j] = lookup_uv(p_cell, flat, dw, dh, drows, s_uv[k, j, 0], s_uv[k, j, 1], s_uv[k, j, 2],
+                                           s_le[k], j)
+                    pb = s_pb[k, j]
+                    good = s_need[k, j] and pb > 0.0 and (sx * gx + sy * gy + sz * gz) > 0.0
+                    s_need[k, j] = good
+                    s_pb[k, j] = pb if good else 0.0
+                continue
+            if lk == dome_index:
+                sx, sy, sz, pl = sample_one(rec, flat, dw, dh, drows, rot, u[k, rng.LIGHT_SAMPLE],
+                                            u[k, rng.LIGHT_SAMPLE + 1], s_le[k], 1)
+                dist = np.inf
+            else:
+                sx, sy, sz, pl, dist = pre_wi[k, 0], pre_wi[k, 1], pre_wi[k, 2], pre_pdf[k], pre_dist[k]
+                for c in range(3):
+                    s_le[k, 1, c] = pre_li[k, c]
+            a, b, cz = _to_local(frame, k, sx, sy, sz)
+            s_wi[k, 1, 0], s_wi[k, 1, 1], s_wi[k, 1, 2] = a, b, cz
+            s_ww[k, 1, 0], s_ww[k, 1, 1], s_ww[k, 1, 2] = sx, sy, sz
+            s_pl[k, 1] = pl
+            s_dist[k] = dist
+            if (pl > 0.0 and cz > 0.0 and (sx * gx + sy * gy + sz * gz) > 0.0
+                    and (s_le[k, 1, 0] > 0.0 or s_le[k, 1, 1] > 0.0 or s_le[k, 1, 2] > 0.0)):
+                mode[k] = MODE_NEE
+                s_need[k, 1] = True
+                s_pb[k, 1] = bsdf_pdf(lobes, ts, cell, m, a, b, cz, ox, oy, oz)
+
+
+@njit(inline="always", **_opts)
+def _uv_slot(p_cell, flat, dw, dh, drows, rot, wx, wy, wz, s_uv, k, j):
+    """The dome map's coordinates of slot ``j``'s direction into ``s_uv[k, j]``; prefetch its texels."""
+    uu, vv, cl = dome_uv(rot, wx, wy, wz)
+    s_uv[k, j, 0], s_uv[k, j, 1], s_uv[k, j, 2] = uu, vv, cl
+    prefetch_lookup(p_cell, flat, dw, dh, drows, uu, vv)
 
 
 @njit(**_opts)
@@ -287,7 +335,7 @@ def vertex(tracer, packed, p, frame, ng, wo, mats, uv, u, candidates):
     s_dist, mode = np.full(n, np.inf), np.zeros(n, np.int64)
     mats = mats.astype(np.int64)
     sample_vertex(packed.mat, packed.tab, packed.dome, packed.dome_index, n_lights, candidates, frame, ng, wo, mats,
-                  u, light_ix, *pre, s_wi, s_ww, s_le, s_pl, s_pb, s_need, s_dist, mode)
+                  u, light_ix, *pre, s_wi, s_ww, s_le, s_pl, s_pb, s_need, s_dist, mode, np.empty((n, slots, 3)))
     s_f = np.zeros((n, slots, 3))
     eval_slots(packed.mat, packed.compiled, mats, s_wi, wo, _textures(tracer, packed, mats, uv), s_need, s_f)
     if not packed.compiled.all():
