@@ -64,6 +64,20 @@ def sobol_matrices() -> np.ndarray:
 _C = sobol_matrices()
 
 
+def permutation_words(perms: np.ndarray) -> np.ndarray:
+    """``(3,)`` uint64: permutation ``p`` (of :data:`PERMUTATIONS`) as the byte ``p % 8`` of word
+    ``p // 8``, its image of digit ``d`` in bits ``2d, 2d + 1``: a digit's permutation without a
+    table gather (:func:`_permuted_digit`)."""
+    words = np.zeros(3, dtype=np.uint64)
+    for p, perm in enumerate(perms):
+        byte = sum(int(v) << (2 * d) for d, v in enumerate(perm))
+        words[p // 8] |= np.uint64(byte << (8 * (p % 8)))
+    return words
+
+
+_PERM_WORDS = permutation_words(PERMUTATIONS)
+
+
 @njit(cache=True, nogil=True, inline="always")
 def _mix64(x):
     """SplitMix64's finaliser (the hash of :mod:`.rng`)."""
@@ -124,13 +138,19 @@ def _pascal(tab, a):
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _spread16(v):
+    """The 16 low bits of ``v`` moved to the even bit positions (the classic magic-number spread)."""
+    v = v & np.uint64(0xFFFF)
+    v = (v | (v << np.uint64(8))) & np.uint64(0x00FF00FF)
+    v = (v | (v << np.uint64(4))) & np.uint64(0x0F0F0F0F)
+    v = (v | (v << np.uint64(2))) & np.uint64(0x33333333)
+    return (v | (v << np.uint64(1))) & np.uint64(0x55555555)
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _morton2(x, y):
     """Bits of x at even positions, bits of y at odd ones (x, y < 2^16)."""
-    out = np.uint64(0)
-    for b in range(16):
-        out |= ((x >> np.uint64(b)) & np.uint64(1)) << np.uint64(2 * b)
-        out |= ((y >> np.uint64(b)) & np.uint64(1)) << np.uint64(2 * b + 1)
-    return out
+    return _spread16(x) | (_spread16(y) << np.uint64(1))
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -208,27 +228,69 @@ def _zsobol(seed_key, pixel, sample, width, log2_spp, n_digits, dim0, k, tab, pe
                 j += 1
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _permuted_digit(words, x, digit):
+    """``PERMUTATIONS[x % 24, digit]`` from :func:`permutation_words` (``x < 2^40``: its quotient
+    by 24 is exact in float64, so the remainder is; no integer division, no gather)."""
+    p = x - np.uint64(24) * np.uint64(np.floor(np.float64(x) / 24.0))
+    q = p >> np.uint64(3)
+    word = words[0] if q == np.uint64(0) else (words[1] if q == np.uint64(1) else words[2])
+    return (word >> (((p & np.uint64(7)) << np.uint64(3)) + (digit << np.uint64(1)))) & np.uint64(3)
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
-def _zsobol_columns(seed_key, path, spp, width, log2_spp, n_digits, dim0, cols, tab, perms, out):
+def _shuffled_indices(morton, log2_spp, n_digits, pair_key, words, index):
+    """:func:`_shuffled_index` of every Morton index, digit by digit over all of them (a loop
+    over paths with no branch or table gather inside, which the compiler vectorises;
+    ``words``: :func:`permutation_words`)."""
+    odd = log2_spp & 1
+    n = len(morton)
+    for k in range(n):
+        index[k] = np.uint64(0)
+    for i in range(n_digits - 1, odd - 1, -1):
+        shift = np.uint64(2 * i - odd)
+        if 2 * i - odd + 2 <= log2_spp:                    # a digit of the sample number
+            for k in range(n):
+                digit = (morton[k] >> shift) & np.uint64(3)
+                h = _mix64((morton[k] >> (shift + np.uint64(2))) ^ pair_key)
+                hi = digit >> np.uint64(1)
+                lo = (digit ^ (h >> (np.uint64(1) + hi))) & np.uint64(1)
+                index[k] |= ((((hi ^ h) & np.uint64(1)) << np.uint64(1)) | lo) << shift
+        else:
+            for k in range(n):
+                digit = (morton[k] >> shift) & np.uint64(3)
+                h = _mix64((morton[k] >> (shift + np.uint64(2))) ^ pair_key)
+                index[k] |= _permuted_digit(words, h >> np.uint64(24), digit) << shift
+    if odd:
+        for k in range(n):
+            bit = morton[k] & np.uint64(1)
+            index[k] |= bit ^ (_mix64((morton[k] >> np.uint64(1)) ^ pair_key) & np.uint64(1))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _zsobol_columns(seed_key, path, spp, width, log2_spp, n_digits, dim0, cols, tab, words, out):
     """``out[i, c] = dimension dim0 + c`` of path ``path[i]`` (``pixel * spp + sample``) for every
-    ``c`` of ``cols`` (increasing); other columns untouched. A pair's shuffled index is computed
-    once for its two coordinates."""
-    keys = np.empty(len(cols), np.uint64)
-    for q in range(len(cols)):
-        keys[q] = _pair_key(seed_key, (dim0 + cols[q]) // 2)
-    for i in range(len(path)):
+    ``c`` of ``cols`` (increasing); other columns untouched. A pair's shuffled indices are
+    computed once for its two coordinates, pair by pair over all paths."""
+    n = len(path)
+    morton = np.empty(n, np.uint64)
+    index = np.empty(n, np.uint64)
+    scramble = np.empty(n, np.uint64)
+    for i in range(n):
         pixel, sample = path[i] // spp, path[i] % spp
-        morton = (_morton2(np.uint64(pixel % width), np.uint64(pixel // width)) << np.uint64(log2_spp)) | sample
-        last_pair = -1
-        index = scramble = np.uint64(0)
-        for q in range(len(cols)):
-            dim = dim0 + cols[q]
-            pair = dim // 2
-            if pair != last_pair:
-                index = _shuffled_index(morton, log2_spp, n_digits, keys[q], perms)
-                scramble = _scramble(index, keys[q])
-                last_pair = pair
-            out[i, cols[q]] = _coordinate(index, scramble, dim - 2 * pair, tab)
+        morton[i] = (_morton2(np.uint64(pixel % width), np.uint64(pixel // width)) << np.uint64(log2_spp)) | sample
+    q = 0
+    while q < len(cols):
+        pair = (dim0 + cols[q]) // 2
+        key = _pair_key(seed_key, pair)
+        _shuffled_indices(morton, log2_spp, n_digits, key, words, index)
+        for i in range(n):
+            scramble[i] = _scramble(index[i], key)
+        while q < len(cols) and (dim0 + cols[q]) // 2 == pair:
+            col, comp = cols[q], dim0 + cols[q] - 2 * pair
+            for i in range(n):
+                out[i, col] = _coordinate(index[i], scramble[i], comp, tab)
+            q += 1
 
 
 def layout(width: int, height: int, spp: int) -> tuple[int, int]:
@@ -259,7 +321,7 @@ def zsobol_columns(seed: int, path: np.ndarray, width: int, height: int, spp: in
     :func:`zsobol`, in one pass, into an ``(N, K)`` float64 array."""
     log2_spp, n_digits = layout(width, height, spp)
     _zsobol_columns(_seed_key(seed), np.ascontiguousarray(path, np.uint64), np.uint64(spp), np.uint64(width),
-                    log2_spp, n_digits, int(dim0), np.ascontiguousarray(cols, np.int64), _PASCAL, PERMUTATIONS, out)
+                    log2_spp, n_digits, int(dim0), np.ascontiguousarray(cols, np.int64), _PASCAL, _PERM_WORDS, out)
 
 
 def _seed_key(seed: int) -> np.uint64:

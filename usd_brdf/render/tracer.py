@@ -145,8 +145,9 @@ class Tracer:
         if not 0 <= settings.dome_candidates <= rng.MAX_CANDIDATES:
             raise ValueError(f"dome_candidates {settings.dome_candidates}: expected 0 to {rng.MAX_CANDIDATES}")
         # the per-vertex work: the compiled wavefront or the numpy reference (same estimator, same samples)
-        scatter = partial(wavefront.vertex, self, self.compiled()) if self.kernel_for(settings) == "numba" \
-            else self._scatter
+        compiled = self.kernel_for(settings) == "numba"
+        scatter = partial(wavefront.vertex, self, self.compiled()) if compiled else self._scatter
+        advance = partial(wavefront.advance, self.offset, RR_DEPTH) if compiled else self._advance
         resampled = settings.dome_candidates > 0
         path_id = pixels.astype(np.uint64) * np.uint64(settings.spp) + samples.astype(np.uint64)
         stream = rng.stream(settings.sampler, settings.seed, w, h, settings.spp)
@@ -178,26 +179,31 @@ class Tracer:
             alive, d, prim, bu, bv = alive[keep], d[keep], prim[keep], bu[keep], bv[keep]
             if len(alive) == 0:
                 break
-            T_a, pid = T[alive], path_id[alive]
+            pid = path_id[alive]
             p, frame, ng, wo, mats, uv = self._shading(prim, bu, bv, d)
             u = _bounce_uniforms(stream, pid, depth, settings.dome_candidates)
             contrib, new_d, new_pdf, throughput, ok = scatter(p, frame, ng, wo, mats, uv, u, settings.dome_candidates)
-            L[alive] += T_a * contrib
-            T_a = T_a * throughput
-            if depth + 1 >= RR_DEPTH:
-                q = np.clip(T_a.max(axis=1), 0.0, 0.95)
-                survive = u[:, rng.ROULETTE] < q
-                ok &= survive
-                T_a = T_a / np.maximum(q, 1e-12)[:, None]
-            ok &= np.all(np.isfinite(T_a), axis=1) & (T_a.max(axis=1) > 0.0)
-            T[alive] = T_a
-            side = np.sign(np.sum(new_d * ng, axis=1))[:, None]
-            prev_p = p[ok]
-            o = (p + ng * side * self.offset)[ok]
-            d = new_d[ok]
-            prev_pdf = new_pdf[ok]
-            alive = alive[ok]
+            alive, o, d, prev_pdf, prev_p = advance(L, T, alive, p, ng, u, contrib, new_d, new_pdf, throughput, ok,
+                                                    depth)
         return L
+
+    def _advance(self, L, T, alive, p, ng, u, contrib, new_d, new_pdf, throughput, ok, depth):
+        """After a vertex: its NEE contribution into ``L``, the throughput ``T`` times the
+        continuation's factor, Russian roulette from ``RR_DEPTH`` on (survival ``min(0.95, max T)``),
+        and the surviving paths' next rays: ``(alive, o, d, prev_pdf, prev_p)``
+        (:func:`.wavefront.advance` compiled)."""
+        T_a = T[alive]
+        L[alive] += T_a * contrib
+        T_a = T_a * throughput
+        if depth + 1 >= RR_DEPTH:
+            q = np.clip(T_a.max(axis=1), 0.0, 0.95)
+            survive = u[:, rng.ROULETTE] < q
+            ok &= survive
+            T_a = T_a / np.maximum(q, 1e-12)[:, None]
+        ok &= np.all(np.isfinite(T_a), axis=1) & (T_a.max(axis=1) > 0.0)
+        T[alive] = T_a
+        side = np.sign(np.sum(new_d * ng, axis=1))[:, None]
+        return alive[ok], (p + ng * side * self.offset)[ok], new_d[ok], new_pdf[ok], p[ok]
 
     def _add_emission(self, L, T, alive, o, d, t, prim, prev_pdf, prev_p, depth, resampled=False):
         """Emission reached by the rays of this bounce (area lights before ``t``; infinite lights on a miss).

@@ -353,3 +353,61 @@ def vertex(tracer, packed, p, frame, ng, wo, mats, uv, u, candidates):
         contrib[idx[blocked]] = 0.0
     return contrib, new_d, new_pdf, factor, ok
 
+
+
+@njit(**_opts)
+def _advance(offset, rr_depth, depth, L, T, alive, p, ng, u, contrib, new_d, new_pdf, throughput, ok,
+             o_out, d_out, pdf_out, p_out, alive_out):
+    """:meth:`.tracer.Tracer._advance` per path, the same operations in the same order; returns
+    how many paths survive (their rays compacted to the front of the ``*_out`` arrays)."""
+    n_out = 0
+    roulette = depth + 1 >= rr_depth
+    for k in range(len(alive)):
+        a = alive[k]
+        t0 = T[a, 0]
+        t1 = T[a, 1]
+        t2 = T[a, 2]
+        L[a, 0] += t0 * contrib[k, 0]
+        L[a, 1] += t1 * contrib[k, 1]
+        L[a, 2] += t2 * contrib[k, 2]
+        t0, t1, t2 = t0 * throughput[k, 0], t1 * throughput[k, 1], t2 * throughput[k, 2]
+        good = ok[k]
+        if roulette:
+            top = _nan_max(t0, t1, t2)
+            q = min(max(top, 0.0), 0.95) if top == top else top
+            good = good and u[k, rng.ROULETTE] < q
+            scale = max(q, 1e-12) if q == q else q
+            t0, t1, t2 = t0 / scale, t1 / scale, t2 / scale
+        good = good and np.isfinite(t0) and np.isfinite(t1) and np.isfinite(t2) and _nan_max(t0, t1, t2) > 0.0
+        T[a, 0], T[a, 1], T[a, 2] = t0, t1, t2
+        if not good:
+            continue
+        dot = new_d[k, 0] * ng[k, 0] + new_d[k, 1] * ng[k, 1] + new_d[k, 2] * ng[k, 2]
+        side = 1.0 if dot > 0.0 else (-1.0 if dot < 0.0 else (0.0 if dot == 0.0 else dot))    # np.sign
+        for c in range(3):
+            o_out[n_out, c] = p[k, c] + ng[k, c] * side * offset
+            d_out[n_out, c] = new_d[k, c]
+            p_out[n_out, c] = p[k, c]
+        pdf_out[n_out] = new_pdf[k]
+        alive_out[n_out] = a
+        n_out += 1
+    return n_out
+
+
+@njit(inline="always", **_opts)
+def _nan_max(a, b, c):
+    """``max`` of three with numpy's NaN propagation."""
+    if a != a or b != b or c != c:
+        return np.nan
+    return max(max(a, b), c)
+
+
+def advance(offset, rr_depth, L, T, alive, p, ng, u, contrib, new_d, new_pdf, throughput, ok, depth):
+    """:meth:`.tracer.Tracer._advance` compiled: ``L`` and ``T`` updated in place, the surviving
+    paths' ``(alive, o, d, prev_pdf, prev_p)``."""
+    n = len(alive)
+    o, d, pdf, p_next, alive_next = np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 3)), \
+        np.empty(n, alive.dtype)
+    m = _advance(offset, rr_depth, depth, L, T, alive, p, ng, u, contrib, new_d, new_pdf, throughput, ok,
+                 o, d, pdf, p_next, alive_next)
+    return alive_next[:m], o[:m], d[:m], pdf[:m], p_next[:m]
