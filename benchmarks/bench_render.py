@@ -30,6 +30,12 @@ reported, so the law can be checked) and its time per sample per pixel is taken 
 ``spp`` render; the time to reach our MSE at ``spp`` is then ``(c / MSE_ours) * t_per_spp``
 (interpolated or extrapolated by that law), and the ratios are ours over theirs.
 ``--kernel numpy`` times the numpy reference path instead of the compiled wavefront.
+
+``--cold-compile`` also times a first render (the bench scene at 32 x 32, 4 spp) in a fresh
+process whose numba cache is an empty temporary folder: the compilation every first render
+after an install pays (``cold_first_render_s``, with the process's CPU seconds).
+``--thread-scaling`` also renders the timed frame on one thread and reports the speedup of
+all threads over one (``thread_speedup``): how much of a vertex's work runs outside the GIL.
 """
 
 from __future__ import annotations
@@ -72,6 +78,36 @@ def raw_embree_rays_per_s(tracer: Tracer, threads: int, n: int = 1_000_000) -> f
     with ThreadPoolExecutor(threads) as pool:
         list(pool.map(lambda idx: tracer.embree.run(o[idx], d[idx], output=1), parts))
     return n / (time.perf_counter() - start)
+
+
+_COLD = """
+import os, sys, time
+start = time.perf_counter()
+from pathlib import Path
+from usd_brdf.render import crossval
+from usd_brdf.render.render import render_scene
+from usd_brdf.render.scene import load_scene
+from usd_brdf.render.tracer import RenderSettings, Tracer
+tmp = Path(sys.argv[1])
+plain = crossval.plain_probe(Path(sys.argv[2]), tmp / "city.exr")
+tracer = Tracer(load_scene(crossval.write_usd(tmp / "xval.usda", plain), overrides=crossval.models(),
+                           working_space="Linear Rec.709 (sRGB)"))
+render_scene(tracer, RenderSettings(32, 32, 4, 0, int(sys.argv[3]), 1, kernel=sys.argv[4]))
+print(time.perf_counter() - start, time.process_time())
+"""
+
+
+def cold_first_render(kernel: str) -> dict:
+    """Wall and CPU seconds of a fresh process's first render with an empty numba cache."""
+    import subprocess
+
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"))
+        out = subprocess.run([sys.executable, "-c", _COLD, tmp, str(PROBE), str(DEPTH), kernel], env=env,
+                             capture_output=True, text=True, check=True)
+    wall, cpu = (float(x) for x in out.stdout.split()[-2:])
+    return {"cold_first_render_s": round(wall, 1), "cold_first_render_cpu_s": round(cpu, 1),
+            "load_during_cold": os.getloadavg()[0]}
 
 
 def profile_shares(tracer: Tracer, settings: RenderSettings, top: int = 8) -> dict:
@@ -257,6 +293,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--kernel", default="numba", choices=("numba", "numpy"), help="our per-vertex code")
     parser.add_argument("--no-equal-error", action="store_true", help="skip the time-to-equal-error renders")
     parser.add_argument("--workers", type=int, help="measure scale-out: 1 single-thread Dask worker against N")
+    parser.add_argument("--cold-compile", action="store_true", help="time a first render with an empty numba cache")
+    parser.add_argument("--thread-scaling", action="store_true", help="time the render on one thread too")
     args = parser.parse_args(argv)
     if args.workers:
         report = scale_out(args.workers, args.res, args.spp)
@@ -284,6 +322,12 @@ def main(argv: list[str] | None = None) -> int:
         ours = render_scene(tracer, settings).astype(np.float64)
         t_ours = time.perf_counter() - start
         stats = dict(tracer.stats)
+        scaling = {}
+        if args.thread_scaling:
+            start = time.perf_counter()
+            render_scene(tracer, RenderSettings(args.res, args.res, args.spp, 0, DEPTH, 1, kernel=args.kernel))
+            t_one = time.perf_counter() - start
+            scaling = {"one_thread_render_s": round(t_one, 2), "thread_speedup": round(t_one / t_ours, 2)}
         theirs = mitsuba_times(plain, args.res, args.spp)
         raw = raw_embree_rays_per_s(tracer, threads)
         shares = profile_shares(tracer, settings)
@@ -302,6 +346,8 @@ def main(argv: list[str] | None = None) -> int:
         "rays_per_path": round((stats["rays"] + stats["shadow_rays"]) / max(stats["paths"], 1), 2),
         "profile_share": shares,
         "equal_error": equal,
+        **scaling,
+        **(cold_first_render(args.kernel) if args.cold_compile else {}),
     }
     for variant, (seconds, image) in theirs.items():
         result[f"mitsuba_{variant}_s"] = round(seconds, 2)

@@ -246,33 +246,31 @@ def ggx_pdf(ix, iy, iz, ox, oy, oz, ax, ay):
 
 
 @njit(**_opts)
-def _component(kind, rec, b, ix, iy, iz, ox, oy, oz, tex, k, out, q):
-    """Adds component ``kind``'s ``f`` (both directions above the horizon; parameters
-    ``rec[b:b + COMP_PARAMS]``) into ``out[q]``."""
-    par = rec[b:b + COMP_PARAMS]
+def _component(kind, rec, b, ix, iy, iz, ox, oy, oz, t0, t1, t2):
+    """Component ``kind``'s ``f`` (both directions above the horizon; parameters
+    ``rec[b:b + COMP_PARAMS]``; ``t``: the hit's texture colour), as three scalars."""
     if kind == COMP_LAMBERT:
-        for c in range(3):
-            out[q, c] += par[c] / np.pi
-    elif kind == COMP_CONDUCTOR or kind == COMP_GGX:
-        ax, ay = par[0], par[1]
+        return rec[b] / np.pi, rec[b + 1] / np.pi, rec[b + 2] / np.pi
+    if kind == COMP_CONDUCTOR or kind == COMP_GGX:
+        ax, ay = rec[b], rec[b + 1]
         hx, hy, hz = _half(ix, iy, iz, ox, oy, oz)
         d = ggx_ndf(hx, hy, hz, ax, ay)
         cos_d = ix * hx + iy * hy + iz * hz
         if kind == COMP_CONDUCTOR:
             g = 1.0 / ((1.0 + smith_lambda(ix, iy, iz, ax, ay)) * (1.0 + smith_lambda(ox, oy, oz, ax, ay)))
             scalar = d * g / (4.0 * iz * oz)
-            for c in range(3):
-                out[q, c] += conductor_fresnel(cos_d, par[2 + c], par[5 + c]) * scalar
-        else:
-            g2 = 1.0 / (1.0 + smith_lambda(ix, iy, iz, ax, ay) + smith_lambda(ox, oy, oz, ax, ay))
-            m = (1.0 - min(max(cos_d, 0.0), 1.0)) ** 5.0
-            scalar = d * g2 / (4.0 * iz * oz)
-            for c in range(3):
-                f0 = par[2 + c]
-                out[q, c] += (f0 + (1.0 - f0) * m) * scalar * par[5 + c]
-    elif kind == COMP_PREVIEW or kind == COMP_PREVIEW_TEXTURED:
-        # par: diffuse (3), f0 (3), f90 (3), roughness (models.preview._preview_f)
-        r = max(par[9], ROUGHNESS_MIN)
+            return (conductor_fresnel(cos_d, rec[b + 2], rec[b + 5]) * scalar,
+                    conductor_fresnel(cos_d, rec[b + 3], rec[b + 6]) * scalar,
+                    conductor_fresnel(cos_d, rec[b + 4], rec[b + 7]) * scalar)
+        g2 = 1.0 / (1.0 + smith_lambda(ix, iy, iz, ax, ay) + smith_lambda(ox, oy, oz, ax, ay))
+        m = (1.0 - min(max(cos_d, 0.0), 1.0)) ** 5.0
+        scalar = d * g2 / (4.0 * iz * oz)
+        f0, f1, f2 = rec[b + 2], rec[b + 3], rec[b + 4]
+        return ((f0 + (1.0 - f0) * m) * scalar * rec[b + 5], (f1 + (1.0 - f1) * m) * scalar * rec[b + 6],
+                (f2 + (1.0 - f2) * m) * scalar * rec[b + 7])
+    if kind == COMP_PREVIEW or kind == COMP_PREVIEW_TEXTURED:
+        # parameters: diffuse (3), f0 (3), f90 (3), roughness (models.preview._preview_f)
+        r = max(rec[b + 9], ROUGHNESS_MIN)
         alpha = r * r
         hx, hy, hz = _half(ix, iy, iz, ox, oy, oz)
         n_h = min(max(hz, 0.0), 1.0)
@@ -284,38 +282,43 @@ def _component(kind, rec, b, ix, iy, iz, ox, oy, oz, tex, k, out, q):
         g = (oz / (oz * (1.0 - kk) + kk)) * (iz / (iz * (1.0 - kk) + kk))
         s = (1.0 - e_h) ** 5.0
         spec = d * g / (4.0 * iz * oz)
-        for c in range(3):
-            f0 = par[3 + c]
-            F = f0 + (par[6 + c] - f0) * s
-            if kind == COMP_PREVIEW:
-                out[q, c] += par[c] / np.pi * (1.0 - F) + F * spec
-            else:
-                sp = F * spec
-                white = (1.0 / np.pi * (1.0 - F) + sp) - sp
-                out[q, c] += tex[k, c] * white + sp
+        return (_preview_channel(kind, rec[b], rec[b + 3], rec[b + 6], s, spec, t0),
+                _preview_channel(kind, rec[b + 1], rec[b + 4], rec[b + 7], s, spec, t1),
+                _preview_channel(kind, rec[b + 2], rec[b + 5], rec[b + 8], s, spec, t2))
+    return 0.0, 0.0, 0.0
+
+
+@njit(inline="always", **_opts)
+def _preview_channel(kind, diffuse, f0, f90, s, spec, tex):
+    """One channel of UsdPreviewSurface's ``f``: the diffuse colour, or the hit's texture colour ``tex``."""
+    F = f0 + (f90 - f0) * s
+    if kind == COMP_PREVIEW:
+        return diffuse / np.pi * (1.0 - F) + F * spec
+    sp = F * spec
+    white = (1.0 / np.pi * (1.0 - F) + sp) - sp
+    return tex * white + sp
 
 
 @njit(**_opts)
-def bsdf_eval(comps, m, ix, iy, iz, ox, oy, oz, tex, k, out, q):
-    """``out[q]`` = material ``m``'s ``f(wi, wo)`` (Bsdf.eval; 0 where either is below the horizon)
-    for materials of analytic components (``eval_compiled``); ``tex[k]``: the hit's texture colour."""
-    rec = comps[m]
-    for c in range(3):
-        out[q, c] = 0.0
+def bsdf_eval(comps, m, ix, iy, iz, ox, oy, oz, t0, t1, t2):
+    """Material ``m``'s ``f(wi, wo)`` as three scalars (Bsdf.eval; 0 where either is below the
+    horizon) for materials of analytic components (``eval_compiled``); ``t``: the hit's texture colour."""
     if not (iz > 0.0 and oz > 0.0):
-        return
+        return 0.0, 0.0, 0.0
+    r = g = b = 0.0
     for j in range(MAX_COMPONENTS):
-        b = COMP_HEAD + j * COMP_STRIDE
-        kind = int(rec[b])
+        base = COMP_HEAD + j * COMP_STRIDE
+        kind = int(comps[m, base])
         if kind == COMP_NONE:
             break
-        _component(kind, rec, b + 1, ix, iy, iz, ox, oy, oz, tex, k, out, q)
-    for c in range(3):
-        out[q, c] = out[q, c] * rec[c]
-    if rec[3] != 0.0:
-        r, g, b = out[q, 0], out[q, 1], out[q, 2]
-        for c in range(3):
-            out[q, c] = max(r * rec[4 + 3 * c] + g * rec[5 + 3 * c] + b * rec[6 + 3 * c], 0.0)
+        dr, dg, db = _component(kind, comps[m], base + 1, ix, iy, iz, ox, oy, oz, t0, t1, t2)
+        r, g, b = r + dr, g + dg, b + db
+    r, g, b = r * comps[m, 0], g * comps[m, 1], b * comps[m, 2]
+    if comps[m, 3] != 0.0:
+        return (max(r * comps[m, 4] + g * comps[m, 5] + b * comps[m, 6], 0.0),
+                max(r * comps[m, 7] + g * comps[m, 8] + b * comps[m, 9], 0.0),
+                max(r * comps[m, 10] + g * comps[m, 11] + b * comps[m, 12], 0.0))
+    return r, g, b
 
 
 @njit(**_opts)
@@ -396,4 +399,5 @@ def pdf_many(lobes, ts, cell, m, wi, wo, out):
 def eval_many(comps, m, wi, wo, tex, out):
     """:func:`bsdf_eval` of material ``m`` (analytic components) for every row pair."""
     for k in range(len(wo)):
-        bsdf_eval(comps, m, wi[k, 0], wi[k, 1], wi[k, 2], wo[k, 0], wo[k, 1], wo[k, 2], tex, k, out, k)
+        out[k, 0], out[k, 1], out[k, 2] = bsdf_eval(comps, m, wi[k, 0], wi[k, 1], wi[k, 2], wo[k, 0], wo[k, 1],
+                                                     wo[k, 2], tex[k, 0], tex[k, 1], tex[k, 2])

@@ -200,10 +200,12 @@ def eval_slots(mat, compiled, mats, s_wi, wo, tex, s_need, s_f):
         m = mats[k]
         if not compiled[m]:
             continue
+        t0, t1, t2 = tex[k, 0], tex[k, 1], tex[k, 2]
         for j in range(s_need.shape[1]):
             if s_need[k, j]:
-                bsdf_eval(comps, m, s_wi[k, j, 0], s_wi[k, j, 1], s_wi[k, j, 2], wo[k, 0], wo[k, 1], wo[k, 2],
-                          tex, k, s_f[k], j)
+                r, g, b = bsdf_eval(comps, m, s_wi[k, j, 0], s_wi[k, j, 1], s_wi[k, j, 2], wo[k, 0], wo[k, 1],
+                                    wo[k, 2], t0, t1, t2)
+                s_f[k, j, 0], s_f[k, j, 1], s_f[k, j, 2] = r, g, b
 
 
 @njit(**_opts)
