@@ -78,7 +78,7 @@ def run_cli(capsys, *argv):
 
 
 def pytest_configure(config):
-    """In the xdist controller, before the workers start: compile the table lookup kernels into
+    """In the xdist controller, before the workers start: compile the table lookup and render kernels into
     numba's cache once, in one process per worker (tests/numba_warm.py), instead of once per worker.
     A no-op apart from loading the cache when it is already warm."""
     workers = getattr(config.option, "numprocesses", None)
