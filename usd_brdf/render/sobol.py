@@ -154,33 +154,6 @@ def _morton2(x, y):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _shuffled_index(morton, log2_spp, n_digits, pair_key, perms):
-    """pbrt-v4's ``GetSampleIndex``: every base-4 digit of the Morton index permuted by one
-    of the 24 permutations, picked by a hash of the digits above it."""
-    odd = log2_spp & 1
-    index = np.uint64(0)
-    for i in range(n_digits - 1, odd - 1, -1):
-        shift = np.uint64(2 * i - odd)
-        digit = (morton >> shift) & np.uint64(3)
-        higher = morton >> (shift + np.uint64(2))
-        h = _mix64(higher ^ pair_key)
-        if 2 * i - odd + 2 <= log2_spp:
-            # A digit of the sample number: only the 8 permutations that keep {0, 1} and {2, 3}
-            # together (its two bits flipped, the low one by a hash of the high one), so
-            # every 2^k-sample prefix of a pixel is an aligned block of the sequence: a net.
-            hi = digit >> np.uint64(1)
-            lo = (digit ^ (h >> (np.uint64(1) + hi))) & np.uint64(1)
-            index |= ((((hi ^ h) & np.uint64(1)) << np.uint64(1)) | lo) << shift
-        else:
-            p = (h >> np.uint64(24)) % np.uint64(24)
-            index |= np.uint64(perms[p, digit]) << shift
-    if odd:
-        bit = morton & np.uint64(1)
-        index |= bit ^ (_mix64((morton >> np.uint64(1)) ^ pair_key) & np.uint64(1))
-    return index
-
-
-@njit(cache=True, nogil=True, inline="always")
 def _pair_key(seed_key, pair):
     return _mix64(seed_key ^ (np.uint64(pair + 1) * np.uint64(0x9E3779B97F4A7C15)))
 
@@ -204,47 +177,29 @@ def _coordinate(index, scramble, comp, tab):
     return owen_scramble(bits, seed) * (1.0 / 4294967296.0)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def _zsobol(seed_key, pixel, sample, width, log2_spp, n_digits, dim0, k, tab, perms, out):
-    pair0 = dim0 // 2
-    keys = np.empty((dim0 + k + 1) // 2 - pair0, np.uint64)          # per pair: independent of the pixel
-    for q in range(len(keys)):
-        keys[q] = _pair_key(seed_key, pair0 + q)
-    for i in range(len(pixel)):
-        px = np.uint64(pixel[i] % width)
-        py = np.uint64(pixel[i] // width)
-        morton = (_morton2(px, py) << np.uint64(log2_spp)) | np.uint64(sample[i])
-        j = 0
-        while j < k:
-            dim = dim0 + j
-            pair = dim // 2
-            pair_key = keys[pair - pair0]
-            index = _shuffled_index(morton, log2_spp, n_digits, pair_key, perms)
-            scramble = _scramble(index, pair_key)
-            comp = dim - 2 * pair
-            while comp < 2 and j < k:
-                out[i, j] = _coordinate(index, scramble, comp, tab)
-                comp += 1
-                j += 1
-
-
 @njit(cache=True, nogil=True, inline="always")
-def _permuted_digit(words, x, digit):
-    """``PERMUTATIONS[x % 24, digit]`` from :func:`permutation_words` (``x < 2^40``: its quotient
-    by 24 is exact in float64, so the remainder is; no integer division, no gather)."""
+def _permuted_digit(w0, w1, w2, x, digit):
+    """``PERMUTATIONS[x % 24, digit]`` from the words ``w`` of :func:`permutation_words` (as
+    scalars: loads from an array the loop also stores to are not hoisted). ``x < 2^40``: its
+    quotient by 24 is exact in float64, so the remainder is; no integer division, no gather."""
     p = x - np.uint64(24) * np.uint64(np.floor(np.float64(x) / 24.0))
     q = p >> np.uint64(3)
-    word = words[0] if q == np.uint64(0) else (words[1] if q == np.uint64(1) else words[2])
+    word = w0 if q == np.uint64(0) else (w1 if q == np.uint64(1) else w2)
     return (word >> (((p & np.uint64(7)) << np.uint64(3)) + (digit << np.uint64(1)))) & np.uint64(3)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _shuffled_indices(morton, log2_spp, n_digits, pair_key, words, index):
-    """:func:`_shuffled_index` of every Morton index, digit by digit over all of them (a loop
-    over paths with no branch or table gather inside, which the compiler vectorises;
-    ``words``: :func:`permutation_words`)."""
+    """pbrt-v4's ``GetSampleIndex`` of every Morton index into ``index``: each base-4 digit
+    permuted by one of the 24 permutations (``words``: :func:`permutation_words`), picked by a
+    hash of the digits above it. A digit of the sample number takes only the 8 permutations
+    that keep {0, 1} and {2, 3} together (its two bits flipped, the low one by a hash of the
+    high one), so every 2^k-sample prefix of a pixel is an aligned block of the sequence: a
+    net. Digit by digit over all the indices: loops over paths without a branch or a table
+    gather inside."""
     odd = log2_spp & 1
     n = len(morton)
+    w0, w1, w2 = words[0], words[1], words[2]
     for k in range(n):
         index[k] = np.uint64(0)
     for i in range(n_digits - 1, odd - 1, -1):
@@ -260,7 +215,7 @@ def _shuffled_indices(morton, log2_spp, n_digits, pair_key, words, index):
             for k in range(n):
                 digit = (morton[k] >> shift) & np.uint64(3)
                 h = _mix64((morton[k] >> (shift + np.uint64(2))) ^ pair_key)
-                index[k] |= _permuted_digit(words, h >> np.uint64(24), digit) << shift
+                index[k] |= _permuted_digit(w0, w1, w2, h >> np.uint64(24), digit) << shift
     if odd:
         for k in range(n):
             bit = morton[k] & np.uint64(1)
@@ -307,10 +262,9 @@ def zsobol(seed: int, pixel: np.ndarray, sample: np.ndarray, width: int, height:
            dim0: int, k: int) -> np.ndarray:
     """``(N, k)`` sample values of dimensions ``dim0 .. dim0 + k - 1`` for the samples
     ``sample`` (< ``spp``) of the pixels ``pixel`` (row-major index, ``y * width + x``)."""
-    log2_spp, n_digits = layout(width, height, spp)
     out = np.empty((len(pixel), k))
-    _zsobol(_seed_key(seed), np.ascontiguousarray(pixel, np.int64), np.ascontiguousarray(sample, np.int64),
-            int(width), log2_spp, n_digits, int(dim0), int(k), _PASCAL, PERMUTATIONS, out)
+    path = np.asarray(pixel, np.uint64) * np.uint64(spp) + np.asarray(sample, np.uint64)
+    zsobol_columns(seed, path, width, height, spp, dim0, np.arange(k), out)
     return out
 
 

@@ -217,13 +217,15 @@ class Tracer:
             weight = np.ones(len(o)) if depth == 0 else \
                 power_heuristic(prev_pdf, light.pdf(prev_p, d, t_l) / n_lights)
             L[alive[seen]] += T[alive[seen]] * Le[seen] * weight[seen, None]
+        seen_by_misses = [light for light in self.infinite_lights
+                          if not (resampled and depth > 0 and isinstance(light, DomeLight))]
+        if not seen_by_misses:
+            return
         miss = prim < 0
         if not np.any(miss):
             return
         d_miss = d[miss]
-        for light in self.infinite_lights:
-            if resampled and depth > 0 and isinstance(light, DomeLight):
-                continue
+        for light in seen_by_misses:
             Le, pdf_light = light.miss(d_miss)
             if depth == 0:
                 weight = np.ones(len(d_miss))
