@@ -99,3 +99,28 @@ def random_incident_error(interp: IncidentInterpolator, model, n_wi: int = 40, n
         wi = np.broadcast_to(spherical_to_direction(theta, phi), wo.shape)
         errs.append(relative_error(f, model.eval(wi, wo)).ravel())
     return np.concatenate(errs)
+
+
+class DirectAtIncidents:
+    """A resampling method read directly at outgoing directions, no table in between:
+    ``eval(wi, wo)`` for ``wi`` one of the scans' measured incident directions (the
+    nearest is used), through :func:`usd_brdf.resample.pipeline.read_incident`, the same
+    reading a table's measured incident directions are made from. So
+    :func:`held_out_error` can score a method without the cost (and the lookup error)
+    of a table on a fine grid; the scattered baseline evaluates 1,500 directions per
+    incident direction instead of the grid's 16,200."""
+
+    def __init__(self, scans, method: str, radius: str = "log"):
+        self.scans, self.method, self.radius = list(scans), method, radius
+        self._wi = np.stack([s.wi for s in self.scans])
+
+    def eval(self, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
+        from .pipeline import read_incident
+
+        wi, wo = np.atleast_2d(wi), np.atleast_2d(wo)
+        k = np.argmax(self._wi @ wi.T, axis=0)
+        out = np.empty((len(wo), self.scans[0].values.shape[1]))
+        for j in np.unique(k):
+            rows = np.flatnonzero(k == j)
+            out[rows], _ = read_incident(self.scans[j], wo[rows], self.method, self.radius)
+        return out

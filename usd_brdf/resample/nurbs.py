@@ -60,8 +60,11 @@ STATION_DEG = 1.0              # theta_o spacing of the loft's stations (finer i
 MAX_LOG_RADIUS = 700.0         # exp(700) is near float64's top: inverse() stays finite
 MERGE_STEPS = 0.25             # samples of a run closer than this many scan steps in theta_o are merged
 GAP_STEPS = 1.5                # a run's samples farther apart than this many scan steps leave a hole
+BRIDGE_MAX_DEG = 25.0          # ... unless excluded samples were recorded across it, up to this wide
+BLIND_SPOT_DEG = 10.0          # ... or a gap that passes this close to the retro-reflection direction
 END_TOLERANCE_DEG = 0.5        # a station this close to a run's sample is covered by it (jitter)
 ENVELOPE_MARGIN = 1.0          # the loft may leave the curves' local range by at most that range again
+UNEVEN_GAP_RATIO = 1.5         # ... across azimuth gaps whose neighbours' widths differ by more than this
 
 
 @dataclass(frozen=True)
@@ -97,25 +100,45 @@ class Lofted:
     stations: np.ndarray         # (stations,) theta_o of the loft's stations
     rho: np.ndarray              # (runs, stations) the curves' radii at the stations
 
+    def _brackets(self, wo: np.ndarray):
+        theta = np.arccos(np.clip(wo[:, 2], -1.0, 1.0))
+        phi = np.mod(np.arctan2(wo[:, 1], wo[:, 0]), 2.0 * np.pi)
+        k1 = np.searchsorted(self.phi, phi) % len(self.phi)
+        return theta, (k1 - 1) % len(self.phi), k1
+
     def envelope(self, wo: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The lowest and highest radius of the curves around each direction ``wo`` (N, 3):
         the two runs bracketing its azimuth, each at the two stations bracketing its
         theta_o. Between runs the surface is held near this range (:meth:`bound`)."""
-        theta = np.arccos(np.clip(wo[:, 2], -1.0, 1.0))
-        phi = np.mod(np.arctan2(wo[:, 1], wo[:, 0]), 2.0 * np.pi)
-        k1 = np.searchsorted(self.phi, phi) % len(self.phi)
-        k0 = (k1 - 1) % len(self.phi)
+        theta, k0, k1 = self._brackets(wo)
         j0 = np.clip(np.searchsorted(self.stations, theta, side="right") - 1, 0, len(self.stations) - 2)
         corners = np.stack([self.rho[k, j] for k in (k0, k1) for j in (j0, j0 + 1)])
         return corners.min(axis=0), corners.max(axis=0)
 
+    def uneven(self, wo: np.ndarray) -> np.ndarray:
+        """True where the azimuth gap bracketing ``wo`` (N, 3) and the gaps on either side of
+        it differ by more than :data:`UNEVEN_GAP_RATIO` (largest over smallest): where the
+        periodic cubic across the runs can ring. Evenly spaced runs (a plan's constant
+        planes, jittered) are never uneven; one missing run between even ones is."""
+        _, k0, _ = self._brackets(wo)
+        n = len(self.phi)
+        gaps = np.diff(np.concatenate([self.phi, [self.phi[0] + 2.0 * np.pi]]))
+        around = np.stack([gaps[(k0 - 1) % n], gaps[k0], gaps[(k0 + 1) % n]])
+        return around.max(axis=0) > UNEVEN_GAP_RATIO * around.min(axis=0)
+
     def bound(self, t: np.ndarray, wo: np.ndarray) -> np.ndarray:
         """Ray distances ``t`` held inside the :meth:`envelope` widened by ENVELOPE_MARGIN times
-        its width: a highlight between two planes survives, ringing of the cubic loft across
-        unevenly spaced planes does not."""
-        lo, hi = self.envelope(wo)
-        margin = ENVELOPE_MARGIN * (hi - lo)
-        return np.clip(t, lo - margin, hi + margin)
+        its width, where the runs around ``wo`` are :meth:`uneven`: a highlight between two
+        planes survives, ringing of the cubic loft across unevenly spaced planes does not.
+        Between evenly spaced runs ``t`` is returned as it is (the loft of a tidy scan does not
+        ring, and the clip only cut real highlights between its planes)."""
+        out = np.array(t, dtype=np.float64, copy=True)
+        sel = self.uneven(wo)
+        if sel.any():
+            lo, hi = self.envelope(wo[sel])
+            margin = ENVELOPE_MARGIN * (hi - lo)
+            out[sel] = np.clip(out[sel], lo - margin, hi + margin)
+        return out
 
 
 def resample_incident(scan: IncidentScan, wo: np.ndarray, radius: str = "log") -> tuple[np.ndarray, dict]:
@@ -193,7 +216,12 @@ def run_coverage(scan: IncidentScan, stations: np.ndarray) -> np.ndarray:
     A station is covered when it lies between two consecutive samples of the run (the
     pole counts as a sample of every run) no more than :data:`GAP_STEPS` scan steps
     apart, or within :data:`END_TOLERANCE_DEG` of one (positioning jitter at a run's
-    ends). Stations in wider gaps (holes) and beyond the last sample are not covered.
+    ends). Stations in wider gaps (holes) and beyond the last sample are not covered,
+    except in a gap the run *recorded* samples across, every :data:`GAP_STEPS` steps,
+    that were then excluded (outliers, the retro-reflection blind spot, manual
+    exclusions), up to :data:`BRIDGE_MAX_DEG` wide, and a gap of the retro-reflection
+    blind spot (:func:`_blind_spot`): the run's own curve bridges those, constrained by
+    the run on both sides, as on a tidy scan, where no other gap occurs.
     """
     limit = GAP_STEPS * scan.theta_step
     tol = np.radians(END_TOLERANCE_DEG)
@@ -202,8 +230,46 @@ def run_coverage(scan: IncidentScan, stations: np.ndarray) -> np.ndarray:
         theta = np.unique(np.concatenate([[0.0], scan.theta_o[run.index]]))
         near = np.min(np.abs(stations[:, None] - theta[None, :]), axis=1) <= tol
         j = np.clip(np.searchsorted(theta, stations, side="right") - 1, 0, len(theta) - 1)
-        inside = (j < len(theta) - 1) & (theta[np.minimum(j + 1, len(theta) - 1)] - theta[j] <= limit)
+        interior = j < len(theta) - 1
+        nxt = theta[np.minimum(j + 1, len(theta) - 1)]
+        bridged = _bridged(theta, run.theta_recorded, limit) | _blind_spot(theta, run.phi_o, scan.wi)
+        inside = interior & ((nxt - theta[j] <= limit) | bridged[j])
         out[k] = near | inside
+    return out
+
+
+def _blind_spot(theta: np.ndarray, phi_o: float, wi: np.ndarray) -> np.ndarray:
+    """Per gap ``theta[g] -> theta[g + 1]`` between a run's valid samples (plane ``phi_o``):
+    True when the gap, at most :data:`BRIDGE_MAX_DEG` wide, passes within
+    :data:`BLIND_SPOT_DEG` of the retro-reflection direction ``wi``, where the detector
+    shadows the source on every instrument: a gap the run's own curve bridges (across the
+    pole too, where the blind spot of theta_i = 0 lies)."""
+    out = np.zeros(len(theta), dtype=bool)
+    for g in range(len(theta) - 1):
+        a, b = theta[g], theta[g + 1]
+        if b - a > np.radians(BRIDGE_MAX_DEG):
+            continue
+        t = np.linspace(a, b, 16)
+        d = spherical_to_direction(t, np.full_like(t, phi_o)) @ np.asarray(wi, dtype=np.float64)
+        out[g] = bool(np.max(d) >= np.cos(np.radians(BLIND_SPOT_DEG)))
+    return out
+
+
+def _bridged(theta: np.ndarray, recorded: np.ndarray, limit: float) -> np.ndarray:
+    """Per gap ``theta[g] -> theta[g + 1]`` between a run's valid samples: True when the run
+    recorded (excluded) samples across it no more than ``limit`` apart and the gap is at
+    most :data:`BRIDGE_MAX_DEG` wide. The last entry (no gap after it) is False."""
+    out = np.zeros(len(theta), dtype=bool)
+    if len(recorded) == 0:
+        return out
+    points = np.unique(np.concatenate([theta, recorded]))
+    steps = np.diff(points)
+    for g in range(len(theta) - 1):
+        a, b = theta[g], theta[g + 1]
+        if b - a > np.radians(BRIDGE_MAX_DEG):
+            continue
+        within = (points[:-1] >= a) & (points[1:] <= b)
+        out[g] = bool(np.all(steps[within] <= limit))
     return out
 
 
@@ -276,8 +342,9 @@ def _pole_radius(scan: IncidentScan, r: np.ndarray, sigma_r: np.ndarray) -> floa
         if len(idx) < 2 * MIN_ARC:
             continue
         order = np.argsort(s_arc, kind="stable")
-        s_arc, r_arc, w_arc = merge_stations(s_arc[order], r[idx[order], None], 1.0 / sigma_r[idx[order]],
-                                             MERGE_STEPS * scan.theta_step)
+        side = order >= len(opposite.index)          # True: a sample of the run, False: of the opposite run
+        s_arc, r_arc, w_arc = _merge_sides(s_arc[order], r[idx[order], None], 1.0 / sigma_r[idx[order]],
+                                           side, MERGE_STEPS * scan.theta_step)
         if len(s_arc) <= K:
             continue
         with warnings.catch_warnings():  # FITPACK's "maxit reached" still returns a usable smoothing fit;
@@ -351,11 +418,28 @@ def merge_stations(u: np.ndarray, values: np.ndarray, w: np.ndarray, tol: float)
     weight ``sqrt(sum w^2)``. Repeated readings and runs merged from planes a fraction of a
     degree apart give such near-duplicates; a spline forced through each of them rings."""
     u, values, w = np.asarray(u, dtype=np.float64), np.asarray(values, dtype=np.float64), np.asarray(w, dtype=np.float64)
-    if len(u) == 0:
-        return u, values, w
+    if len(u) == 0 or not np.any(np.diff(u) <= tol):
+        return u, values, w             # nothing to merge: the samples as they are, bit for bit
     group = np.concatenate([[0], np.cumsum(np.diff(u) > tol)])
     w2 = w * w
     total = np.bincount(group, w2)
     u_out = np.bincount(group, w2 * u) / total
     v_out = np.stack([np.bincount(group, w2 * values[:, d]) for d in range(values.shape[1])], axis=1) / total[:, None]
     return u_out, v_out, np.sqrt(total)
+
+
+def _merge_sides(s: np.ndarray, values: np.ndarray, w: np.ndarray, side: np.ndarray, tol: float):
+    """:func:`merge_stations` on the samples of each run of an arc through the pole
+    separately (sorted signed theta_o ``s``; ``side`` tells the run's samples from the
+    opposite run's): the readings of two planes are never merged into one, even at the
+    pole, where a tidy scan's two planes each read it once. Readings left equal in ``s``
+    are nudged 1e-6 rad apart, so that the parameter increases strictly. Returns the
+    merged ``s``, ``values`` and ``w``, sorted by ``s``."""
+    parts = [merge_stations(s[m], values[m], w[m], tol) for m in (~side, side)]
+    s_out = np.concatenate([p[0] for p in parts])
+    order = np.argsort(s_out, kind="stable")
+    s_out = s_out[order]
+    for i in range(1, len(s_out)):
+        if s_out[i] <= s_out[i - 1]:
+            s_out[i] = s_out[i - 1] + 1e-6
+    return s_out, np.concatenate([p[1] for p in parts])[order], np.concatenate([p[2] for p in parts])[order]

@@ -10,7 +10,7 @@ out here, so no method ever sees them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -30,6 +30,9 @@ class ScanRun:
 
     phi_o: float
     index: np.ndarray          # positions in the IncidentScan arrays
+    #: theta_o of every sample the run recorded, valid or excluded (sorted): a gap left by
+    #: excluded samples is told from a hole where nothing was recorded (nurbs.run_coverage)
+    theta_recorded: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 @dataclass(frozen=True)
@@ -99,7 +102,7 @@ def prepare_scan(samples: RawSamples, where: str = "raw samples") -> list[Incide
         for run in group.runs:
             members = np.array([local[int(g)] for g in run.index if int(g) in local], dtype=np.int64)
             if len(members) >= MIN_RUN_SAMPLES:
-                runs.append(ScanRun(run.phi_o, members))
+                runs.append(ScanRun(run.phi_o, members, np.sort(samples.theta_o[run.index])))
         theta_o, phi_o = samples.theta_o[idx], samples.phi_o[idx]
         scans.append(IncidentScan(
             theta_i=group.theta_i, phi_i=group.phi_i,
