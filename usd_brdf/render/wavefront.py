@@ -108,11 +108,12 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
             mode[k] = MODE_NONE
             if n_lights == 0 or light_ix[k] != dome_index:
                 continue
+            for c in range(max(candidates, 1)):                 # the dome samples' alias records
+                kd = rng.LIGHT_SAMPLE if c == 0 else rng.RIS_LIGHT + 2 * (c - 1)
+                prefetch_alias(rec, dw, drows, u[k, kd])
             if candidates == 0:
-                prefetch_alias(rec, dw, drows, u[k, rng.LIGHT_SAMPLE])
                 continue
             mode[k] = MODE_RIS
-            _uv_slot(p_cell, flat, dw, dh, drows, rot, wx, wy, wz, s_uv, k, 0)
             for c in range(1, candidates):
                 j = candidates + c
                 kb = rng.RIS_BSDF + 2 * (c - 1)
@@ -123,10 +124,9 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
                 s_ww[k, j, 0], s_ww[k, j, 1], s_ww[k, j, 2] = sx, sy, sz
                 s_pb[k, j] = pb
                 s_need[k, j] = bvalid
-                _uv_slot(p_cell, flat, dw, dh, drows, rot, sx, sy, sz, s_uv, k, j)
-            for c in range(candidates):
-                kd = rng.LIGHT_SAMPLE if c == 0 else rng.RIS_LIGHT + 2 * (c - 1)
-                prefetch_alias(rec, dw, drows, u[k, kd])
+            for c in range(candidates):                         # BSDF candidate c: slot 0, then candidates + c
+                j = 0 if c == 0 else candidates + c
+                _uv_slot(p_cell, flat, dw, dh, drows, rot, s_ww[k, j, 0], s_ww[k, j, 1], s_ww[k, j, 2], s_uv, k, j)
         if n_lights == 0:
             continue
         for k in range(c0, c1):
@@ -140,8 +140,6 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
             gx, gy, gz = ng[k, 0], ng[k, 1], ng[k, 2]
             lk = light_ix[k]
             if lk == dome_index and candidates > 0:
-                s_pl[k, 0] = lookup_uv(p_cell, flat, dw, dh, drows, s_uv[k, 0, 0], s_uv[k, 0, 1], s_uv[k, 0, 2],
-                                       s_le[k], 0)
                 for c in range(candidates):
                     j = 1 + c
                     kd = rng.LIGHT_SAMPLE if c == 0 else rng.RIS_LIGHT + 2 * (c - 1)
@@ -154,11 +152,13 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
                             and np.isfinite(a) and np.isfinite(b) and np.isfinite(cz))
                     s_need[k, j] = good
                     s_pb[k, j] = bsdf_pdf(lobes, ts, cell, m, a, b, cz, ox, oy, oz) if good else 0.0
-                for c in range(1, candidates):
-                    j = candidates + c
-                    sx, sy, sz = s_ww[k, j, 0], s_ww[k, j, 1], s_ww[k, j, 2]
+                for c in range(candidates):                     # BSDF candidate c: slot 0, then candidates + c
+                    j = 0 if c == 0 else candidates + c
                     s_pl[k, j] = lookup_uv(p_cell, flat, dw, dh, drows, s_uv[k, j, 0], s_uv[k, j, 1], s_uv[k, j, 2],
                                            s_le[k], j)
+                    if c == 0:
+                        continue
+                    sx, sy, sz = s_ww[k, j, 0], s_ww[k, j, 1], s_ww[k, j, 2]
                     pb = s_pb[k, j]
                     good = s_need[k, j] and pb > 0.0 and (sx * gx + sy * gy + sz * gz) > 0.0
                     s_need[k, j] = good
