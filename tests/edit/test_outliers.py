@@ -138,18 +138,33 @@ def test_two_close_azimuths_are_two_planes_and_a_sample_beyond_a_hole_is_not_jud
 
 @pytest.mark.parametrize("rate", [0.002, 0.02])
 def test_the_sparse_coating_scan_is_judged_across_planes(rate):
-    """theta_o every 10 deg: the hemisphere fit of usd_brdf.edit.sparse. Over 4 scans (a 0.2%
-    scan holds only ~4 outliers): mean precision and recall >= 0.95, no specular-core sample
-    flagged. (Single scans reach recall 0.75 at 0.2%; docs/resampling.md quotes the spread.)"""
+    """theta_o every 10 deg: the hemisphere fit of usd_brdf.edit.sparse, the specular lobe
+    judged in the half-vector domain. Each of 4 scans (a 0.2% scan holds only ~4 outliers, so
+    one miss is 0.75): precision and recall >= 0.95, no specular-core or grazing sample
+    flagged. (Before the lobe judge, single scans fell to recall 0.75 at 0.2%, 0.969 at 2%;
+    benchmarks/bench_outliers.py measures 8 scans per rate for docs/resampling.md.)"""
     plan = load_plan(REPO / "assets" / "plans" / "irregular_coating.toml")
-    p, r = [], []
     for seed in (1, 2, 3, 4):
         raw, truth = simulate_raw("coating", plan.points, seed=seed * 100 + int(rate * 1e4),
                                   defects=Defects(noise=0.01, outlier_rate=rate, jitter_deg=0.1))
-        precision, recall, peak_flagged, _ = scores(raw, truth, detect_outliers(raw))
-        p.append(precision), r.append(recall)
-        assert peak_flagged == 0
-    assert np.mean(p) >= PRECISION_MIN and np.mean(r) >= RECALL_MIN, (p, r)
+        flagged = detect_outliers(raw)
+        precision, recall, peak_flagged, _ = scores(raw, truth, flagged)
+        assert precision >= PRECISION_MIN and recall >= RECALL_MIN, (seed, precision, recall)
+        assert peak_flagged == 0 and not np.any(flagged & _grazing(raw, truth))
+
+
+def test_the_lobe_judge_leaves_a_few_plane_scan_to_its_runs():
+    """The tidy quick plan (8 planes, 45 deg apart) is sparse too, but too few of its planes
+    cross the lobe for a fit there: its flags are those of the run judge, as before."""
+    from usd_brdf.edit.sparse import LOBE_PLANE_GAP_DEG, _plane_gap_deg, is_sparse
+    from usd_brdf.raw.structure import incident_directions
+
+    raw, _ = simulate_raw("coating", load_plan(REPO / "assets" / "plans" / "quick.toml").points, seed=1)
+    groups = incident_directions(raw)
+    assert all(is_sparse(raw, g) and _plane_gap_deg(g) > LOBE_PLANE_GAP_DEG for g in groups)
+    coating = load_plan(REPO / "assets" / "plans" / "irregular_coating.toml")
+    raw, _ = simulate_raw("coating", coating.points, seed=1, defects=Defects(jitter_deg=0.1))
+    assert all(_plane_gap_deg(g) <= LOBE_PLANE_GAP_DEG for g in incident_directions(raw))
 
 
 def test_a_spike_at_the_pole_is_judged_against_its_replicates():

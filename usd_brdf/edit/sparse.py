@@ -20,6 +20,19 @@ A sample is an outlier when
   theta_o. At the pole (theta_o below ``POLE_DEG``) every run measures the same
   direction, so when more than ``POLE_REPLICAS`` samples sit there the hemisphere fit
   is a comparison with replicates, not an extrapolation, and the run is not asked;
+  Near the specular lobe (half vector within ``LOBE_DEG`` of the normal) the run is
+  not asked: a run with 10 deg stations crosses the lobe in one or two samples, so it
+  "predicts" a x4-x8 spike there as readily as the lobe. The judge there is the lobe
+  itself (:func:`_lobe_suspects`): the same leave-one-out local quadratic, in rounds,
+  over the near-specular samples of the direction only, in the disk coordinates
+  ``(h_x, h_y)`` of the half vector, of ``log(f cos theta_o)``. In those coordinates
+  a microfacet lobe is round and smooth (``D(h)`` times slowly varying terms, the
+  ``1 / cos theta_o`` of the BRDF taken out), where in ``wo`` it is stretched at
+  grazing; a spike is not smooth in either. Its threshold is ``LOBE_FACTOR`` times
+  the one above (the lobe is sampled coarsely, and its fit is looser). Scans whose runs are
+  further apart than ``LOBE_PLANE_GAP_DEG`` in azimuth (median; the tidy quick plan's
+  8 planes), or whose lobe holds ``NEIGHBOURS`` samples or fewer, leave it to the run
+  as before;
 * it is not a *spike* (above its prediction) whose half vector lies within
   ``MIRROR_DEG`` of the normal: a coarsely sampled specular peak (whose lobe
   stretches in wo at grazing) and a spike on it look the same, and only the first is
@@ -48,6 +61,9 @@ MAX_ROUNDS = 6
 OUTER_FACTOR = 1.5       # the threshold on the outer station, where the fit extrapolates outward
 POLE_DEG = 0.5           # theta_o below this: the normal direction, where every run starts
 POLE_REPLICAS = 4        # more samples than this at the pole: one there is judged without its run
+LOBE_DEG = 16.0          # half vector this close to the normal: judged against the lobe, not the run
+LOBE_FACTOR = 1.5        # the lobe fit's threshold, relative to the hemisphere fit's
+LOBE_PLANE_GAP_DEG = 15.0  # ... when the runs are this close in azimuth (median), so several cross the lobe
 
 
 def is_sparse(samples: RawSamples, group: Incident) -> bool:
@@ -123,6 +139,43 @@ def _near_mirror(samples: RawSamples, idx: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(h[:, 2], -1.0, 1.0))) < MIRROR_DEG
 
 
+def _plane_gap_deg(group: Incident) -> float:
+    """The median azimuth gap between the group's runs (degrees, periodic)."""
+    phi = np.sort([r.phi_o for r in group.runs])
+    if len(phi) < 2:
+        return 360.0
+    return float(np.degrees(np.median(np.diff(np.concatenate([phi, [phi[0] + 2.0 * np.pi]])))))
+
+
+def _half_vectors(samples: RawSamples, idx: np.ndarray) -> np.ndarray:
+    wi = spherical_to_direction(samples.theta_i[idx], samples.phi_i[idx])
+    return half_vector(wi, spherical_to_direction(samples.theta_o[idx], samples.phi_o[idx]))
+
+
+def _lobe_suspects(samples: RawSamples, idx: np.ndarray, usable: np.ndarray, near: np.ndarray,
+                   k: float) -> np.ndarray | None:
+    """Rounds of the local fit over the usable ``near`` samples (the specular lobe) in the
+    half vector's disk coordinates, of ``log(f cos theta_o)``: the suspect mask over ``idx``
+    (None when the lobe holds too few samples for a fit: then the run judges it)."""
+    sel = np.flatnonzero(near & usable)
+    out = np.zeros(len(idx), bool)
+    if len(sel) <= NEIGHBOURS:
+        return None
+    xy = _half_vectors(samples, idx[sel])[:, :2]
+    cos_o = np.maximum(np.cos(samples.theta_o[idx[sel]]), 1e-3)
+    y = np.log(np.maximum(samples.values[idx[sel]], TINY)) + np.log(cos_o)[:, None]
+    limit = LOBE_FACTOR * _limits(samples, idx, k)[sel]
+    trusted = np.ones(len(sel), bool)
+    for _ in range(MAX_ROUNDS):
+        resid = y - _local_quadratic(xy, y, trusted)
+        again = np.max(np.abs(resid), axis=1) <= limit
+        if np.array_equal(again, trusted):
+            break
+        trusted = again
+    out[sel] = ~trusted
+    return out
+
+
 def sparse_outliers(samples: RawSamples, group: Incident, base: np.ndarray, k: float) -> np.ndarray:
     """Indices of the outliers of one sparse incident direction (see the module docstring).
 
@@ -137,6 +190,9 @@ def sparse_outliers(samples: RawSamples, group: Incident, base: np.ndarray, k: f
     trusted[idx[usable & ~suspect]] = True
     pole = samples.theta_o[idx] < np.radians(POLE_DEG)
     replicated = pole & (np.count_nonzero(pole & usable) > POLE_REPLICAS)
-    keep = suspect & (replicated | ~_run_agrees(samples, group, trusted, SPARSE_LOG_RATIO)[idx])
+    near = np.degrees(np.arccos(np.clip(_half_vectors(samples, idx)[:, 2], -1.0, 1.0))) < LOBE_DEG
+    lobe = _lobe_suspects(samples, idx, usable, near, k) if _plane_gap_deg(group) <= LOBE_PLANE_GAP_DEG else None
+    runs = replicated | ~_run_agrees(samples, group, trusted, SPARSE_LOG_RATIO)[idx]
+    keep = suspect & (runs if lobe is None else np.where(near, lobe, runs))
     keep &= ~((worst > 0) & _near_mirror(samples, idx))
     return idx[keep]
