@@ -24,7 +24,7 @@ theta_o station against the truth. ``nurbs_over_scattered`` gives the ratios.
 Speed: the silk scan into the 18 x 36 x 90 x 180 anisotropic RGB table
 (``theta_i=0:85:5,phi_i=0:360:10,theta_o=0:89:1,phi_o=0:360:2``) by both methods in
 the same run, with their ratio. Run: ``python benchmarks/bench_resample.py
-[--materials ...] [--quick]``; prints one JSON line (and a Markdown table with
+[--materials ...] [--methods nurbs] [--only tidy|irregular] [--quick]``; prints one JSON line (and a Markdown table with
 ``--markdown``).
 """
 
@@ -76,13 +76,13 @@ def cleaned(material: str, plan, jitter_deg: float | None = None) -> RawSamples:
     return raw.with_flags(raw.flags | np.where(hit, int(Flag.AUTO_OUTLIER), 0).astype(np.uint32))
 
 
-def accuracy_row(material: str, raw, grid: str, workers: int) -> dict:
+def accuracy_row(material: str, raw, grid: str, workers: int, methods=("nurbs", "scattered")) -> dict:
     param, axes = parse_grid(grid)
     model = get_model(material)
     scans = prepare_scan(raw)
     incidents = [(s.theta_i, s.phi_i) for s in scans]
     row = {}
-    for method in ("nurbs", "scattered"):
+    for method in methods:
         t0 = time.perf_counter()
         table = resample(raw, param, axes, method=method, workers=workers)
         seconds = time.perf_counter() - t0
@@ -178,6 +178,8 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="a 9-direction scan at 5 deg steps and a small grid")
     ap.add_argument("--markdown", action="store_true", help="also print the accuracy table (to stderr)")
     ap.add_argument("--only", choices=("tidy", "irregular"), help="run only the tidy or the irregular scans")
+    ap.add_argument("--methods", nargs="+", default=["nurbs", "scattered"], choices=["nurbs", "scattered"],
+                    help="the tidy accuracy rows of these methods only (the speed ratio needs both)")
     args = ap.parse_args()
     if args.only == "irregular":
         irregular = {name: {m: irregular_row(m, load_plan(REPO / f"assets/plans/{name}.toml"), args.workers)
@@ -188,10 +190,11 @@ def main() -> int:
         return 0
     plan = parse_plan(QUICK_PLAN, Path("quick.toml")) if args.quick else load_plan(REPO / "assets/plans/dense.toml")
     grid = "theta_i=0:60:30,phi_i=0:360:90,theta_o=0:89:1,phi_o=0:360:2" if args.quick else EXACT_GRID
-    results = {m: accuracy_row(m, cleaned(m, plan), grid, args.workers) for m in args.materials}
+    results = {m: accuracy_row(m, cleaned(m, plan), grid, args.workers, args.methods) for m in args.materials}
     speed_grid = "theta_i=0:60:10,phi_i=0:360:30,theta_o=0:89:2,phi_o=0:360:4" if args.quick else SPEED_GRID
-    result = {"plan": plan.name, "accuracy": results, "speed": speed(cleaned("silk_lining", plan), args.workers,
-                                                                      speed_grid)}
+    result = {"plan": plan.name, "accuracy": results}
+    if len(args.methods) == 2:
+        result["speed"] = speed(cleaned("silk_lining", plan), args.workers, speed_grid)
     if args.only is None and not args.quick:
         result["irregular"] = {name: {m: irregular_row(m, load_plan(REPO / f"assets/plans/{name}.toml"), args.workers)
                                       for m in materials} for name, materials in IRREGULAR.items()}
