@@ -1,6 +1,6 @@
 """The demo's plumbing: its assets, its staging folder, its front page and its claim.
 
-The whole demo runs in `.ci/run` (`usd-brdf demo --quick`, about 3 minutes); these
+The whole demo runs in `.ci/run` (`usd-brdf demo --quick`, about 8 minutes on 2 cores); these
 tests check the parts that decide what it reports."""
 
 from __future__ import annotations
