@@ -1,14 +1,15 @@
 """Compile the table lookup and render kernels once, into numba's on-disk cache, before the workers start.
 
 On a fresh clone nothing is cached, and every numba kernel with ``cache=True`` compiles on first
-use: a parallel table kernel takes 30-90 s. Each pytest-xdist worker is its own process, and both
+use: a table lookup kernel takes ~20 s of CPU, the renderer's kernels ~35 s. Each pytest-xdist worker is its own process, and both
 reach the same kernels within their first minutes, so each compiled every kernel for itself. The
 controller runs this script first (tests/conftest.py), in as many processes as there are workers,
 each compiling its share; the workers then load the kernels from the cache in well under a second.
 
 The kernels are compiled through the public entry points (:meth:`BrdfTable.eval`, ``coords``,
-``eval_coords``, the latlong lookup, a render with the compiled wavefront), on tables made as the tests make them, so the cached
-signatures are the ones the tests use (read-only float32 values, float64 directions).
+``eval_coords``, the latlong lookup, a render with the compiled wavefront), on tables made as
+the tests make them, so the cached signatures are the ones the tests use (read-only float32
+values, float64 directions).
 
 Usage: ``python -m tests.numba_warm SHARE OF`` compiles the SHARE-th of OF parts (0-based).
 """
