@@ -1,8 +1,9 @@
 """Compile the table lookup and render kernels once, into numba's on-disk cache, before the workers start.
 
-On a fresh clone nothing is cached, and every numba kernel with ``cache=True`` compiles on first
-use: a table lookup kernel takes ~20 s of CPU, the renderer's kernels ~35 s. Each pytest-xdist worker is its own process, and both
-reach the same kernels within their first minutes, so each compiled every kernel for itself. The
+On a fresh clone nothing is cached, and every numba kernel with ``cache=True`` compiles on
+first use: a table lookup kernel takes ~20 s of CPU, the renderer's kernels ~35 s. Each
+pytest-xdist worker is its own process, and both reach the same kernels within their first
+minutes, so each compiled every kernel for itself. The
 controller runs this script first (tests/conftest.py), in as many processes as there are workers,
 each compiling its share; the workers then load the kernels from the cache in well under a second.
 
