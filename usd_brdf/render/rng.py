@@ -37,6 +37,14 @@ RIS_LOBE = 20               # lobe choices of BSDF candidates 1..3; 23 is spare
 MAX_CANDIDATES = 4          # per strategy
 SAMPLERS = ("zsobol", "independent")
 
+
+@njit(cache=True, nogil=True, inline="always")
+def dome_sample_dim(c):
+    """The offset within a bounce of dome candidate ``c``'s 2D sample: LIGHT_SAMPLE for
+    candidate 0, then RIS_LIGHT, two dimensions each (Python and compiled callers alike)."""
+    return LIGHT_SAMPLE if c == 0 else RIS_LIGHT + 2 * (c - 1)
+
+
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)

@@ -335,7 +335,7 @@ class Tracer:
         wi_c, pdf_c, valid_c = continuation[0], continuation[2], continuation[3]
         wi_l, wiw_l, le_l, pl_l, ok_l = [], [], [], [], []
         for c in range(m):                                     # dome samples
-            k = rng.LIGHT_SAMPLE if c == 0 else rng.RIS_LIGHT + 2 * (c - 1)
+            k = rng.dome_sample_dim(c)
             wi_w, _, Le, pdf_l = light.sample(p, u[:, k], u[:, k + 1])
             wi_l.append(np.einsum("nij,nj->ni", frame, wi_w))
             wiw_l.append(wi_w)

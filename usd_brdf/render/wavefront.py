@@ -109,7 +109,7 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
             if n_lights == 0 or light_ix[k] != dome_index:
                 continue
             for c in range(max(candidates, 1)):                 # the dome samples' alias records
-                kd = rng.LIGHT_SAMPLE if c == 0 else rng.RIS_LIGHT + 2 * (c - 1)
+                kd = rng.dome_sample_dim(c)
                 prefetch_alias(rec, dw, drows, u[k, kd])
             if candidates == 0:
                 continue
@@ -132,7 +132,7 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
         for k in range(c0, c1):
             if light_ix[k] == dome_index:
                 for c in range(max(candidates, 1)):
-                    kd = rng.LIGHT_SAMPLE if c == 0 else rng.RIS_LIGHT + 2 * (c - 1)
+                    kd = rng.dome_sample_dim(c)
                     prefetch_sample(rec, flat, dw, dh, drows, u[k, kd])
         for k in range(c0, c1):
             m = mats[k]
@@ -142,7 +142,7 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
             if lk == dome_index and candidates > 0:
                 for c in range(candidates):
                     j = 1 + c
-                    kd = rng.LIGHT_SAMPLE if c == 0 else rng.RIS_LIGHT + 2 * (c - 1)
+                    kd = rng.dome_sample_dim(c)
                     sx, sy, sz, pl = sample_one(rec, flat, dw, dh, drows, rot, u[k, kd], u[k, kd + 1], s_le[k], j)
                     a, b, cz = _to_local(frame, k, sx, sy, sz)
                     s_ww[k, j, 0], s_ww[k, j, 1], s_ww[k, j, 2] = sx, sy, sz
