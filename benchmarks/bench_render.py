@@ -36,6 +36,16 @@ process whose numba cache is an empty temporary folder: the compilation every fi
 after an install pays (``cold_first_render_s``, with the process's CPU seconds).
 ``--thread-scaling`` also renders the timed frame on one thread and reports the speedup of
 all threads over one (``thread_speedup``): how much of a vertex's work runs outside the GIL.
+
+``--breakdown`` (issue 20, the feasibility of the throughput bars): the frame again on
+ONE thread, every Embree call timed (closest hit and occlusion apart), and Mitsuba 3
+``llvm_ad_rgb`` on one thread too (``drjit.set_thread_count(1)``), so the seconds add up
+to one core's wall time. It reports the time inside Embree, the rays per path, the rest
+(shading, sampling, bookkeeping, Python) per path vertex, and what that rest would have to
+be per vertex to meet each bar: vertex share >= 50% of raw Embree (raw: incoherent
+closest-hit rays, one thread) and equal-spp time <= 1.5x ``llvm_ad_rgb``; next to
+``llvm_ad_rgb``'s whole time per vertex (its vertices taken as ours: same scene, depth
+and camera; its Russian roulette starts two bounces later, so it traces at least as many).
 """
 
 from __future__ import annotations
@@ -48,6 +58,7 @@ import os
 import pstats
 import sys
 import tempfile
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -78,6 +89,92 @@ def raw_embree_rays_per_s(tracer: Tracer, threads: int, n: int = 1_000_000) -> f
     with ThreadPoolExecutor(threads) as pool:
         list(pool.map(lambda idx: tracer.embree.run(o[idx], d[idx], output=1), parts))
     return n / (time.perf_counter() - start)
+
+
+class TimedEmbree:
+    """An Embree scene whose ``run`` calls are timed: seconds inside closest-hit and occlusion calls."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.seconds = {"closest": 0.0, "occluded": 0.0}
+        self._lock = threading.Lock()
+
+    def run(self, *args, **kwargs):
+        kind = "occluded" if kwargs.get("query") == "OCCLUDED" else "closest"
+        start = time.perf_counter()
+        out = self.inner.run(*args, **kwargs)
+        with self._lock:
+            self.seconds[kind] += time.perf_counter() - start
+        return out
+
+
+def _mitsuba_one_thread(plain: Path, res: int, spp: int) -> float | None:
+    """``llvm_ad_rgb``'s render time of the bench frame on one thread (JIT warmed first), or None."""
+    try:
+        import drjit as dr
+        import mitsuba as mi
+
+        mi.set_variant("llvm_ad_rgb")
+    except (ImportError, AttributeError):
+        return None
+    scene = crossval.mitsuba_scene(plain, res, res, spp, DEPTH)    # loaded on all threads (load_dict hangs on 1)
+    threads = dr.thread_count()
+    dr.set_thread_count(1)
+    try:
+        np.array(mi.render(scene, spp=4))
+        start = time.perf_counter()
+        np.array(mi.render(scene, spp=spp, seed=0))
+        return time.perf_counter() - start
+    finally:
+        dr.set_thread_count(threads)
+
+
+def breakdown(tracer: Tracer, plain: Path, res: int, spp: int, kernel: str) -> dict:
+    """One-thread time budget of the bench frame (module docstring, ``--breakdown``): times in
+    seconds, per-vertex costs in nanoseconds."""
+    timed = TimedEmbree(tracer.embree)
+    tracer.embree = timed
+    tracer.stats.update(rays=0, shadow_rays=0, paths=0)
+    try:
+        start = time.perf_counter()
+        render_scene(tracer, RenderSettings(res, res, spp, 0, DEPTH, 1, kernel=kernel))
+        total = time.perf_counter() - start
+    finally:
+        tracer.embree = timed.inner
+    stats = dict(tracer.stats)
+    raw = raw_embree_rays_per_s(tracer, 1)
+    v = max(stats["rays"], 1)
+    embree = timed.seconds["closest"] + timed.seconds["occluded"]
+    rest = total - embree
+    ns = 1e9 / v
+    out = {"threads": 1, "res": res, "spp": spp, "render_s": round(total, 3),
+           "embree_closest_s": round(timed.seconds["closest"], 3),
+           "embree_occluded_s": round(timed.seconds["occluded"], 3),
+           "embree_share": round(embree / total, 3),
+           "paths": stats["paths"], "path_vertices": stats["rays"], "shadow_rays": stats["shadow_rays"],
+           "rays_per_path": round((stats["rays"] + stats["shadow_rays"]) / max(stats["paths"], 1), 3),
+           "vertices_per_path": round(stats["rays"] / max(stats["paths"], 1), 3),
+           "raw_embree_rays_per_s_1thread": round(raw),
+           "vertex_share_of_raw_embree": round(v / total / raw, 3),
+           "ns_per_vertex": {"total": round(total * ns, 1), "embree": round(embree * ns, 1),
+                             "rest": round(rest * ns, 1), "raw_embree_ray": round(1e9 / raw, 1)}}
+    rays = stats["rays"] + stats["shadow_rays"]
+    out["embree_ns_per_ray_in_render"] = round(embree * 1e9 / max(rays, 1), 1)
+    # vertex share >= 50%: V / t >= raw / 2, i.e. t <= 2 V / raw, so the rest may take 2 / raw - embree / V
+    out["rest_ns_for_vertex_share_50"] = round(2e9 / raw - embree * ns, 1)
+    # the same bar if the render's rays (closest + shadow) ran at the raw rate
+    out["rest_ns_for_vertex_share_50_at_raw_ray_cost"] = round((2.0 - rays / v) * 1e9 / raw, 1)
+    llvm = _mitsuba_one_thread(plain, res, spp)
+    if llvm is not None:
+        out["llvm_ad_rgb_1thread_s"] = round(llvm, 3)
+        out["ratio_to_llvm_1thread"] = round(total / llvm, 2)
+        out["llvm_ns_per_vertex_total"] = round(llvm * ns, 1)
+        out["rest_ns_for_equal_spp_1p5x_llvm"] = round((1.5 * llvm - embree) * ns, 1)
+        out["rest_ns_for_equal_spp_1x_llvm"] = round((llvm - embree) * ns, 1)
+    out["rest_cut_needed"] = {k: round(rest * ns / out[k], 2) if out.get(k, 0) > 0 else "infeasible (Embree alone)"
+                              for k in ("rest_ns_for_vertex_share_50", "rest_ns_for_equal_spp_1p5x_llvm")
+                              if k in out}
+    return out
 
 
 _COLD = """
@@ -295,6 +392,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, help="measure scale-out: 1 single-thread Dask worker against N")
     parser.add_argument("--cold-compile", action="store_true", help="time a first render with an empty numba cache")
     parser.add_argument("--thread-scaling", action="store_true", help="time the render on one thread too")
+    parser.add_argument("--breakdown", action="store_true",
+                        help="one-thread budget: time inside Embree, rest per vertex, what each throughput bar needs")
     args = parser.parse_args(argv)
     if args.workers:
         report = scale_out(args.workers, args.res, args.spp)
@@ -331,6 +430,7 @@ def main(argv: list[str] | None = None) -> int:
         theirs = mitsuba_times(plain, args.res, args.spp)
         raw = raw_embree_rays_per_s(tracer, threads)
         shares = profile_shares(tracer, settings)
+        budget = breakdown(tracer, plain, args.res, args.spp, args.kernel) if args.breakdown else {}
         equal = {} if args.no_equal_error else time_to_equal_error(tracer, plain, args.res, args.spp, args.ref_spp,
                                                                    args.kernel)
     samples = args.res * args.res * args.spp
@@ -347,6 +447,7 @@ def main(argv: list[str] | None = None) -> int:
         "profile_share": shares,
         "equal_error": equal,
         **scaling,
+        **({"breakdown": budget} if budget else {}),
         **(cold_first_render(args.kernel) if args.cold_compile else {}),
     }
     for variant, (seconds, image) in theirs.items():
