@@ -16,7 +16,10 @@ single-thread Dask worker, then of N, each cluster started, every worker warmed
 per worker), then the render timed. Reports each worker's start-up (cluster start,
 scene load, first render), the warm render times, the speedup of N workers over one
 (warm, and cold: start-up included), and that the images are bit-identical to the
-threaded render. Run: ``python benchmarks/bench_render.py --workers 2 [--res 128] [--spp 512]``.
+threaded render. It also measures the machine's own ceiling (``process_ceiling``): N plain
+processes (no Dask, one thread each, warmed first) rendering the whole frame at once against
+one alone; Dask's speedup over that ceiling is what the chunking and transfers cost.
+Run: ``python benchmarks/bench_render.py --workers 2 [--res 128] [--spp 512]``.
 
 Time to equal error (issue 20, item 7), in the same run: a Mitsuba 3 ``llvm_ad_rgb``
 reference of the same scene at ``--ref-spp`` (4096) is rendered once and cached under the
@@ -363,6 +366,55 @@ def _cluster_run(scene_path: Path, settings: RenderSettings, workers: int) -> di
             "render_s": round(t_render, 2), "image": image}
 
 
+_CEILING = """
+import sys, time
+from usd_brdf.render import crossval
+from usd_brdf.render.render import render_scene
+from usd_brdf.render.scene import load_scene
+from usd_brdf.render.tracer import RenderSettings, Tracer
+res, spp, depth = (int(x) for x in sys.argv[2:5])
+tracer = Tracer(load_scene(sys.argv[1], overrides=crossval.models(), working_space="Linear Rec.709 (sRGB)"))
+render_scene(tracer, RenderSettings(32, 32, 4, 0, depth, 1))
+print("ready", flush=True)
+sys.stdin.readline()
+start = time.perf_counter()
+render_scene(tracer, RenderSettings(res, res, spp, 0, depth, 1))
+print(time.perf_counter() - start, flush=True)
+"""
+
+
+def _concurrent_renders(scene_path: Path, res: int, spp: int, n: int) -> list[float]:
+    """``n`` plain processes (no Dask), each one thread of everything, each rendering the whole
+    frame: loaded and warmed first, then started together; their render seconds."""
+    import subprocess
+
+    from usd_brdf.render.distributed import worker_env
+
+    env = {**os.environ, **worker_env(1)}
+    procs = [subprocess.Popen([sys.executable, "-c", _CEILING, str(scene_path), str(res), str(spp), str(DEPTH)],
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env) for _ in range(n)]
+    for p in procs:
+        assert p.stdout.readline().strip() == "ready"
+    for p in procs:
+        p.stdin.write("go\n")
+        p.stdin.flush()
+    seconds = [float(p.stdout.readline()) for p in procs]
+    for p in procs:
+        p.wait()
+    return seconds
+
+
+def process_ceiling(scene_path: Path, res: int, spp: int, n: int) -> dict:
+    """The scale-out this machine allows with no Dask at all: one single-thread process rendering
+    the frame alone, against ``n`` of them rendering it at once (shared caches, memory bandwidth,
+    and vCPUs that may be hyperthreads of one core). ``ceiling_speedup`` is ``n t_one /
+    t_slowest``: the speedup of ``n`` perfectly balanced workers with no overhead."""
+    one = _concurrent_renders(scene_path, res, spp, 1)[0]
+    many = _concurrent_renders(scene_path, res, spp, n)
+    return {"one_process_s": round(one, 2), f"{n}_processes_s": [round(t, 2) for t in many],
+            "ceiling_speedup": round(n * one / max(many), 2)}
+
+
 def scale_out(workers: int, res: int, spp: int) -> dict:
     """The --workers report: one single-thread worker against ``workers`` of them."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -373,12 +425,14 @@ def scale_out(workers: int, res: int, spp: int) -> dict:
         many = _cluster_run(scene_path, settings, workers)
         tracer = Tracer(load_scene(scene_path, overrides=crossval.models(), working_space="Linear Rec.709 (sRGB)"))
         threaded = render_scene(tracer, RenderSettings(res, res, spp, 0, DEPTH, os.cpu_count() or 1))
+        ceiling = process_ceiling(scene_path, res, spp, workers)
     identical = bool(np.array_equal(one.pop("image"), threaded) and np.array_equal(many.pop("image"), threaded))
     return {"mode": "scale-out", "res": res, "spp": spp, "max_depth": DEPTH, "one_worker": one,
             f"{workers}_workers": many, "speedup_warm": round(one["render_s"] / max(many["render_s"], 1e-9), 2),
             "speedup_cold": round((one["startup_s"] + one["render_s"]) /
                                   max(many["startup_s"] + many["render_s"], 1e-9), 2),
-            "bit_identical_to_threads": identical}
+            "bit_identical_to_threads": identical, "process_ceiling": ceiling,
+            "speedup_over_ceiling": round(one["render_s"] / max(many["render_s"], 1e-9) / ceiling["ceiling_speedup"], 3)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -403,7 +457,8 @@ def main(argv: list[str] | None = None) -> int:
             print("\n| workers | start-up (s) | render (s) |\n|---|---|---|")
             for run in (report["one_worker"], many):
                 print(f"| {run['workers']} | {run['startup_s']:.2f} | {run['render_s']:.2f} |")
-            print(f"\nspeedup {report['speedup_warm']}x warm, {report['speedup_cold']}x with start-up")
+            print(f"\nspeedup {report['speedup_warm']}x warm, {report['speedup_cold']}x with start-up; "
+                  f"{args.workers} plain processes at once: {report['process_ceiling']['ceiling_speedup']}x")
         return 0
     threads = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as tmp:
