@@ -14,6 +14,13 @@ low-discrepancy sampler, the variance per sample *at that spp*: it falls faster 
   two independent-seed renders at ``--demo-spp`` (the noise part of the demo's FLIP)
   and against the demo's plate (the demo's measured FLIP), through the demo's compare.
 
+``--regions`` (bench scene) also says where the variance is: the share of the summed
+per-sample variance over the geometry pixels that falls on the gold sphere and on the
+ground (by the material the pixel centre's ray hits), for each config and Mitsuba, and
+each config's CPU seconds per render (``time.process_time``, all threads) with its
+variance x CPU time relative to the first config: the time-to-equal-error figure of merit
+(lower is better), independent of the machine's load.
+
 One JSON line. Run: ``python benchmarks/bench_variance.py [--res 64] [--spp 16] [--seeds 8]
 [--demo /path/to/demo --demo-spp 512]``.
 """
@@ -25,6 +32,7 @@ import json
 import os
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -71,6 +79,21 @@ def per_sample_variance(stack: np.ndarray, spp: int) -> np.ndarray:
     return stack.var(axis=0, ddof=1).mean(axis=-1) * spp
 
 
+def material_map(tracer: Tracer, res: int) -> np.ndarray:
+    """``(H, W)`` the material index the ray through each pixel centre hits (-1: sky)."""
+    pix = np.arange(res * res)
+    o, d, _ = tracer.scene.camera.rays(pix % res + 0.5, pix // res + 0.5, res, res)
+    _, prim, _, _ = tracer._intersect(o, d)
+    mats = np.where(prim >= 0, tracer.scene.material_ids[np.maximum(prim, 0)], -1)
+    return mats.reshape(res, res)
+
+
+def region_shares(var: np.ndarray, regions: dict) -> dict:
+    """Share of the summed variance ``var`` over all ``regions`` (boolean masks) in each of them."""
+    total = sum(float(var[m].sum()) for m in regions.values())
+    return {name: round(float(var[m].sum()) / max(total, 1e-300), 3) for name, m in regions.items()}
+
+
 def geometry_mask(tracer: Tracer, res: int) -> np.ndarray:
     """``(H, W)`` True where the ray through the pixel centre hits geometry."""
     pix = np.arange(res * res)
@@ -83,14 +106,20 @@ def _summary(var: np.ndarray, mask: np.ndarray) -> dict:
     return {"mean": float(var[mask].mean()), "median": float(np.median(var[mask]))}
 
 
-def bench_scene(res: int, spp: int, n_seeds: int, variant: str, configs=CONFIGS) -> dict:
+def bench_scene(res: int, spp: int, n_seeds: int, variant: str, configs=CONFIGS, regions: bool = False) -> dict:
     seeds = range(1, n_seeds + 1)
     with tempfile.TemporaryDirectory() as tmp:
         plain = crossval.plain_probe(PROBE, Path(tmp) / "city.exr")
         tracer = Tracer(load_scene(crossval.write_usd(Path(tmp) / "xval.usda", plain), overrides=crossval.models(),
                                    working_space=WORKING))
         mask = geometry_mask(tracer, res)
-        stacks = {c: ours(tracer, res, spp, seeds, c) for c in configs}
+        mats = material_map(tracer, res)
+        ours(tracer, 16, 1, [0], configs[0])                      # compile (or load) the kernels before timing
+        stacks, cpu = {}, {}
+        for c in configs:
+            start = time.process_time()
+            stacks[c] = ours(tracer, res, spp, seeds, c)
+            cpu[c] = (time.process_time() - start) / n_seeds
         theirs = mitsuba(plain, res, spp, seeds, variant=variant)
     out: dict = {"scene": "bench (crossval)", "res": res, "spp": spp, "seeds": n_seeds, "max_depth": DEPTH,
                  "geometry_pixels": int(mask.sum())}
@@ -106,6 +135,16 @@ def bench_scene(res: int, spp: int, n_seeds: int, variant: str, configs=CONFIGS)
         for s, stack in stacks.items():
             rel = abs(stack.mean() - m_theirs.mean()) / m_theirs.mean()
             out[f"{s}_mean_rel_diff_to_mitsuba"] = round(float(rel), 4)
+    if regions:
+        sphere = [i for i, m in enumerate(tracer.scene.materials) if m.path == crossval.SPHERE_MATERIAL]
+        masks = {"sphere": np.isin(mats, sphere) & mask, "ground": ~np.isin(mats, sphere) & mask}
+        out["region_pixels"] = {k: int(m.sum()) for k, m in masks.items()}
+        out["region_variance_share"] = {name: region_shares(v, masks) for name, v in var.items()}
+        out["region_per_sample_variance"] = {name: {k: round(float(v[m].mean()), 6) for k, m in masks.items()}
+                                             for name, v in var.items()}
+        out["cpu_s_per_render"] = {c: round(t, 3) for c, t in cpu.items()}
+        merit = {c: float(var[c][mask].mean()) * cpu[c] for c in configs}
+        out[f"variance_x_cpu_relative_to_{configs[0]}"] = {c: round(merit[c] / merit[configs[0]], 3) for c in configs}
     base = configs[0]
     for c in configs[1:]:
         out[f"{c}_over_{base}_per_pixel_ratio_median"] = round(float(
@@ -176,13 +215,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--demo-spp", type=int, default=0, help="spp of the two FLIP renders (0: skip FLIP)")
     parser.add_argument("--configs", default=",".join(CONFIGS),
                         help="comma-separated sampler:dome_candidates; the first is the baseline of the ratios")
+    parser.add_argument("--regions", action="store_true",
+                        help="bench scene: variance shares of sphere and ground, CPU time per config")
     args = parser.parse_args(argv)
     if args.seeds < 2:
         parser.error("--seeds: at least 2")
     if args.demo:
         result = demo_shot(args.demo, args.res, args.spp, args.seeds, args.demo_spp, tuple(args.configs.split(",")))
     else:
-        result = bench_scene(args.res, args.spp, args.seeds, args.variant, tuple(args.configs.split(",")))
+        result = bench_scene(args.res, args.spp, args.seeds, args.variant, tuple(args.configs.split(",")),
+                             args.regions)
     print(json.dumps(result))
     return 0
 
