@@ -1,7 +1,8 @@
 """The lat-long environment: the convention (rows at the poles, columns at texel centres)
 matches Mitsuba 3's envmap value for value; the sampling density integrates to one,
 is what the sampler draws (chi-squared over its cells), agrees with pdf() and eval(),
-and E[L / pdf] is the integral of L over the sphere."""
+and E[L / pdf] is the integral of L over the sphere; the sampler is monotone in each
+coordinate, so stratified points stay stratified on the map (the sun included)."""
 
 from __future__ import annotations
 
@@ -135,3 +136,50 @@ def test_a_tiny_map_samples_and_evaluates_consistently():
         ds, rad, pdf = env.sample(rng.random(20000), rng.random(20000))
         assert np.mean(np.isclose(env.pdf(ds), pdf, rtol=1e-6)) > 0.999    # but within a hair of a pole (1/sin)
         assert np.allclose(env.eval(ds), rad, rtol=1e-6)
+
+
+def _cells_of(env, d):
+    """The cell (between four pixels) holding each world direction, as ``row * W + column``."""
+    h, w = env.shape
+    rows = max(h - 1, 1)
+    local = d @ env.to_world.T
+    u = (np.pi - np.arctan2(local[:, 0], local[:, 2])) / (2 * np.pi)
+    v = np.arccos(np.clip(local[:, 1], -1, 1)) / np.pi
+    cell_x = np.floor(np.mod(u * w - 0.5, w)).astype(int) % w
+    cell_y = np.minimum(np.floor(v * rows).astype(int), rows - 1)
+    return cell_y * w + cell_x
+
+
+def test_stratified_samples_hit_the_sun_in_proportion(city):
+    """The dome sampler is monotone in each coordinate (CDF inversion, not an alias table), so a
+    stratified point set keeps its strata on the map: over jittered 32 x 32 grids, the share of
+    samples in the sun's cells (0.05% of the cells, 40% of the sampling weight) is off its
+    probability by far less than independent samples are (measured: 0.0028 RMS, against 0.0153
+    for independent samples and 0.0116 through the former alias table, which fails this)."""
+    sun = city._p_cell > np.quantile(city._p_cell, 0.9995)
+    p_sun = city._p_cell[sun].sum()
+    assert 0.3 < p_sun < 0.5
+    n = 32
+    rng = np.random.default_rng(1)
+    errors = []
+    for _ in range(20):
+        u2 = ((np.arange(n)[:, None] + rng.random((n, n))) / n).ravel()
+        u1 = ((np.arange(n)[None, :] + rng.random((n, n))) / n).ravel()
+        d, _, _ = city.sample(u1, u2)
+        errors.append(sun[_cells_of(city, d)].mean() - p_sun)
+    independent = np.sqrt(p_sun * (1 - p_sun) / n ** 2)
+    assert np.sqrt(np.mean(np.square(errors))) < 0.4 * independent
+
+
+def test_the_sampled_cell_is_monotone_in_each_coordinate(city):
+    """The row rises with ``u2`` whatever ``u1``; within a row the column rises with ``u1``."""
+    h, w = city.shape
+    grid = (np.arange(400) + 0.5) / 400
+    for fixed in (0.1, 0.5, 0.93):
+        d, _, _ = city.sample(np.full(400, fixed), grid)
+        rows = _cells_of(city, d) // w
+        assert np.all(np.diff(rows) >= 0)
+    d, _, _ = city.sample(grid, np.full(400, 0.37))
+    cells = _cells_of(city, d)
+    assert len(np.unique(cells // w)) == 1
+    assert np.all(np.diff(cells % w) >= 0)

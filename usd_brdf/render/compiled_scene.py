@@ -27,7 +27,7 @@ from .lights import DomeLight
 class Packed:
     mat: tuple          # compiled_bsdf's material records (comps, lobes)
     tab: tuple          # the table samplers (ts, cell)
-    dome: tuple         # (alias records, p_cell, flat, w, h, rows, to_world) of the scene's DomeLight, or dummies
+    dome: tuple         # (inversion table, p_cell, flat, w, h, rows, to_world) of the scene's DomeLight, or dummies
     dome_index: int     # the dome's index among the tracer's lights, -1 without one
     compiled: np.ndarray  # (M,) bool: materials whose value the kernel computes (else their numpy eval)
     textured: np.ndarray  # (M,) bool: compiled materials whose diffuse colour comes from a texture per hit
@@ -158,7 +158,7 @@ def pack(tracer) -> Packed | str:
     if domes:
         env = tracer.lights[domes[0]].environment
         h, w = env.shape
-        dome = (env._alias_rec, env._p_cell, env._flat, w, h, env._rows, env.to_world)
+        dome = (env._table, env._p_cell, env._flat, w, h, env._rows, env.to_world)
     else:
-        dome = (np.array([[1.0, 0.0, 1.0, 1.0]]), np.ones(1), np.zeros((1, 3), np.float32), 1, 1, 1, np.eye(3))
+        dome = (np.array([0.0, 1.0, 0.0, 1.0]), np.ones(1), np.zeros((1, 3), np.float32), 1, 1, 1, np.eye(3))
     return Packed(mat, tab, dome, domes[0] if domes else -1, compiled, textured)

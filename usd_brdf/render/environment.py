@@ -8,8 +8,10 @@ world space. Radiance is bilinear between the pixels, so the sphere is cut into 
 ``(x + 1.5) / W``, wrapping; ``v`` from ``y / (H - 1)`` to ``(y + 1) / (H - 1)``), inside
 which radiance mixes only those four. Sampling draws a cell with probability
 proportional to its solid angle times the largest Rec.709 luminance of its four
-corners (Walker's alias method, Vose's construction: O(1) per sample), then a point
-uniform in ``(u, v)`` in it; the density per steradian (no cosine) is
+corners, by inverting the rows' marginal CDF and then the row's conditional CDF (two
+binary searches; monotone in each of ``u1, u2``, so a stratified sampler's strata map to
+strata of the map and a small bright sun is hit by its share of a pixel's samples, not
+by chance as through an alias table), then a point uniform in ``(u, v)`` in it; the density per steradian (no cosine) is
 ``p_cell W (H - 1) / (2 pi^2 sin(theta))``, and :meth:`Environment.pdf` finds the same
 cell for a direction. Radiance over density stays within twice the cell's mean
 (the pole cells) of its bound, so a one-pixel sun in the probe makes no fireflies.
@@ -54,14 +56,10 @@ class Environment:
         weight = support * omega[:, None]
         if not np.any(weight > 0):
             weight = np.broadcast_to(omega[:, None], (rows, w)).copy()
-        p_cell = (weight / weight.sum()).ravel()
-        prob, alias = _alias_table(p_cell)
+        table, p_cell = inversion_table(weight)
         object.__setattr__(self, "_rows", rows)
         object.__setattr__(self, "_p_cell", p_cell)
-        # One 32-byte record per alias slot: (prob, alias, p_cell of the slot, p_cell of its
-        # alias), so drawing a cell touches one cache line of the table instead of three.
-        object.__setattr__(self, "_alias_rec", np.ascontiguousarray(
-            np.stack([prob, alias.astype(np.float64), p_cell, p_cell[alias]], axis=1)))
+        object.__setattr__(self, "_table", table)
         object.__setattr__(self, "_flat", rad.reshape(-1, 3))
 
     @property
@@ -86,80 +84,78 @@ class Environment:
         return radiance, pdf
 
     def sample(self, u1: np.ndarray, u2: np.ndarray):
-        """World directions, their radiance ``(N, 3)`` and density per steradian: a pixel by
-        Walker's alias method (O(1) per sample), then a point uniform in it."""
+        """World directions, their radiance ``(N, 3)`` and density per steradian: a cell by
+        inverting the rows' marginal CDF at ``u2`` and the row's conditional CDF at ``u1``
+        (:func:`sample_cell`), then the point at the remainders, uniform in the cell."""
         n = len(u1)
         d, radiance, pdf = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
         h, w = self.shape
-        _sample(self._alias_rec, self._flat, w, h, self._rows, self.to_world,
+        _sample(self._table, self._flat, w, h, self._rows, self.to_world,
                 np.ascontiguousarray(u1, np.float64), np.ascontiguousarray(u2, np.float64), d, radiance, pdf)
         return d, radiance, pdf
 
 
-def _alias_table(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Vose's alias table for the discrete distribution ``p`` (sums to 1)."""
-    n = len(p)
-    scaled = p * n
-    prob = np.ones(n)
-    alias = np.arange(n, dtype=np.int64)
-    _vose(scaled, prob, alias)
-    return prob, alias
+def inversion_table(weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 2D inversion table of the cell weights ``(rows, W)`` and the cells' probabilities.
 
-
-@njit(cache=True, nogil=True)
-def _vose(scaled, prob, alias):
-    n = len(scaled)
-    small = np.empty(n, np.int64)
-    large = np.empty(n, np.int64)
-    ns = nl = 0
-    for i in range(n):
-        if scaled[i] < 1.0:
-            small[ns] = i
-            ns += 1
-        else:
-            large[nl] = i
-            nl += 1
-    while ns > 0 and nl > 0:
-        ns -= 1
-        s = small[ns]
-        g = large[nl - 1]
-        prob[s] = scaled[s]
-        alias[s] = g
-        scaled[g] = (scaled[g] + scaled[s]) - 1.0
-        if scaled[g] < 1.0:
-            nl -= 1
-            small[ns] = g
-            ns += 1
-    for k in range(nl):
-        prob[large[k]] = 1.0
-    for k in range(ns):
-        prob[small[k]] = 1.0
+    The table is one float64 array: the marginal CDF of the rows (``rows + 1`` values, 0 to
+    1), then each row's conditional CDF over its columns (``W + 1`` values each; uniform for
+    a row of no weight, which is never drawn). A cell's probability is the product of its
+    row's and its column's CDF steps, computed as :func:`sample_one` computes it, so
+    :meth:`Environment.pdf` and a sample agree bit for bit."""
+    rows, w = weight.shape
+    row_w = weight.sum(axis=1)
+    row_cdf = np.concatenate([[0.0], np.cumsum(row_w)]) / row_w.sum()
+    row_cdf[-1] = 1.0
+    safe = np.where(row_w > 0.0, row_w, 1.0)[:, None]
+    cond = np.where(row_w[:, None] > 0.0, weight / safe, 1.0 / w)
+    col_cdf = np.concatenate([np.zeros((rows, 1)), np.cumsum(cond, axis=1)], axis=1)
+    col_cdf[:, -1] = 1.0
+    p_cell = (np.diff(row_cdf)[:, None] * np.diff(col_cdf, axis=1)).ravel()
+    return np.ascontiguousarray(np.concatenate([row_cdf, col_cdf.ravel()])), p_cell
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def sample_one(rec, flat, w, h, rows, rot, u1, u2, rad_out, k):
+def _invert(table, start, n, u):
+    """The step ``i`` of the CDF ``table[start : start + n + 1]`` with ``cdf[i] <= u < cdf[i + 1]``
+    (``u`` in [0, 1)), and ``u``'s position in it in [0, 1)."""
+    lo, hi = 0, n
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if table[start + mid] <= u:
+            lo = mid
+        else:
+            hi = mid
+    a, b = table[start + lo], table[start + lo + 1]
+    return lo, b - a, min(max((u - a) / (b - a), 0.0), 1.0) if b > a else 0.5
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def sample_cell(table, w, rows, u1, u2):
+    """The cell ``(row, col)`` of a dome sample, its probability, and the point's position in
+    it ``(s, t)``: the row by the marginal CDF at ``u2``, the column by the row's conditional
+    CDF at ``u1``. Monotone in each coordinate, so stratified ``(u1, u2)`` stay stratified
+    over the map (unlike an alias table), the sun's cells included."""
+    row, p_row, t = _invert(table, 0, rows, u2)
+    col, p_col, s = _invert(table, rows + 1 + row * (w + 1), w, u1)
+    return row, col, p_row * p_col, s, t
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def sample_one(table, flat, w, h, rows, rot, u1, u2, rad_out, k):
     """One dome sample: world direction ``(x, y, z)`` and density per steradian; radiance into
-    ``rad_out[k]``. ``rec``: the alias records (prob, alias, p_cell, p_cell of the alias) per slot."""
-    n_cells = w * rows
-    x = u1 * n_cells
-    i = min(int(x), n_cells - 1)
-    f = x - i
-    prob = rec[i, 0]
-    if f < prob:
-        cell, s, p = i, f / prob, rec[i, 2]
-    else:
-        cell, s, p = int(rec[i, 1]), (f - prob) / (1.0 - prob), rec[i, 3]
-    row, col = cell // w, cell % w
-    u = (col + 0.5 + min(max(s, 0.0), 1.0)) / w
+    ``rad_out[k]``. ``table``: the inversion table (:func:`inversion_table`)."""
+    row, col, p, s, t = sample_cell(table, w, rows, u1, u2)
+    u = (col + 0.5 + s) / w
     if u >= 1.0:
         u -= 1.0
-    v = (row + u2) / rows
+    v = (row + t) / rows
     dx, dy, dz, cl = uv_to_direction(u, v)
     wx = dx * rot[0, 0] + dy * rot[1, 0] + dz * rot[2, 0]
     wy = dx * rot[0, 1] + dy * rot[1, 1] + dz * rot[2, 1]
     wz = dx * rot[0, 2] + dy * rot[1, 2] + dz * rot[2, 2]
     bilinear(flat, w, h, u, v, rad_out, k)
-    return wx, wy, wz, p * n_cells / (2.0 * np.pi * np.pi * max(cl, 1e-12))
+    return wx, wy, wz, p * (w * rows) / (2.0 * np.pi * np.pi * max(cl, 1e-12))
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -200,19 +196,20 @@ def prefetch_lookup(p_cell, flat, w, h, rows, u, v):
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def prefetch_alias(rec, w, rows, u1):
-    """Prefetch the alias record :func:`sample_one` with ``u1`` will read."""
-    prefetch(rec, 4 * min(int(u1 * (w * rows)), w * rows - 1))
+def prefetch_row_cdf(table, w, rows, u2):
+    """Prefetch the first lines of the conditional CDF :func:`sample_one` with ``u2`` will
+    search (the marginal CDF of the rows is small and stays cached)."""
+    row, _, _ = _invert(table, 0, rows, u2)
+    start = rows + 1 + row * (w + 1)
+    prefetch(table, start + w // 2)
+    prefetch(table, start + w // 4)
+    prefetch(table, start + (3 * w) // 4)
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def prefetch_sample(rec, flat, w, h, rows, u1):
-    """Prefetch the texels :func:`sample_one` with ``u1`` will read (its alias record is read now)."""
-    n_cells = w * rows
-    x = u1 * n_cells
-    i = min(int(x), n_cells - 1)
-    cell = i if x - i < rec[i, 0] else int(rec[i, 1])
-    row, col = cell // w, cell % w                   # the sample lies between texel rows row, row + 1
+def prefetch_sample(table, flat, w, h, rows, u1, u2):
+    """Prefetch the texels :func:`sample_one` with ``(u1, u2)`` will read."""
+    row, col, _, _, _ = sample_cell(table, w, rows, u1, u2)     # between texel rows row, row + 1
     prefetch(flat, 3 * (row * w + col))
     prefetch(flat, 3 * (min(row + 1, h - 1) * w + col))
 

@@ -33,7 +33,7 @@ from numba import njit
 
 from . import rng
 from .compiled_bsdf import bsdf_eval, bsdf_pdf, bsdf_sample
-from .environment import dome_uv, lookup_uv, prefetch_alias, prefetch_lookup, prefetch_sample, sample_one
+from .environment import dome_uv, lookup_uv, prefetch_row_cdf, prefetch_lookup, prefetch_sample, sample_one
 from .path import FAR
 
 MAX_CANDIDATES = rng.MAX_CANDIDATES
@@ -82,8 +82,8 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
 
     Vertices go by chunks of :data:`CHUNK` in three passes, so that the dome's scattered
     table reads are prefetched a chunk's work ahead of their use: (A) the BSDF samples, the
-    map coordinates of their directions (prefetching their texels) and the alias records of
-    the dome samples; (B) the texels of the dome samples (their alias records now cached);
+    map coordinates of their directions (prefetching their texels) and the conditional CDF
+    lines the dome samples will search; (B) the texels of the dome samples (their CDFs now cached);
     (C) the dome samples and lookups, the densities. Each vertex computes what it did in
     one pass, in the same order: the values do not depend on the chunking."""
     rec, p_cell, flat, dw, dh, drows, rot = dome
@@ -108,9 +108,9 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
             mode[k] = MODE_NONE
             if n_lights == 0 or light_ix[k] != dome_index:
                 continue
-            for c in range(max(candidates, 1)):                 # the dome samples' alias records
+            for c in range(max(candidates, 1)):                 # the dome samples' conditional CDFs
                 kd = rng.dome_sample_dim(c)
-                prefetch_alias(rec, dw, drows, u[k, kd])
+                prefetch_row_cdf(rec, dw, drows, u[k, kd + 1])
             if candidates == 0:
                 continue
             mode[k] = MODE_RIS
@@ -133,7 +133,7 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
             if light_ix[k] == dome_index:
                 for c in range(max(candidates, 1)):
                     kd = rng.dome_sample_dim(c)
-                    prefetch_sample(rec, flat, dw, dh, drows, u[k, kd])
+                    prefetch_sample(rec, flat, dw, dh, drows, u[k, kd], u[k, kd + 1])
         for k in range(c0, c1):
             m = mats[k]
             ox, oy, oz = wo[k, 0], wo[k, 1], wo[k, 2]
