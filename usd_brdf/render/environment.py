@@ -142,20 +142,34 @@ def sample_cell(table, w, rows, u1, u2):
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def sample_one(table, flat, w, h, rows, rot, u1, u2, rad_out, k):
-    """One dome sample: world direction ``(x, y, z)`` and density per steradian; radiance into
-    ``rad_out[k]``. ``table``: the inversion table (:func:`inversion_table`)."""
+def sample_uv(table, w, rows, u1, u2):
+    """A dome sample's map coordinates ``(u, v)`` and its cell's probability (:func:`sample_cell`)."""
     row, col, p, s, t = sample_cell(table, w, rows, u1, u2)
     u = (col + 0.5 + s) / w
     if u >= 1.0:
         u -= 1.0
-    v = (row + t) / rows
+    return u, (row + t) / rows, p
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def sample_at(flat, w, h, rows, rot, u, v, p, rad_out, k):
+    """The dome sample at map coordinates ``(u, v)`` of a cell of probability ``p``
+    (:func:`sample_uv`): world direction ``(x, y, z)`` and density per steradian; radiance
+    into ``rad_out[k]``."""
     dx, dy, dz, cl = uv_to_direction(u, v)
     wx = dx * rot[0, 0] + dy * rot[1, 0] + dz * rot[2, 0]
     wy = dx * rot[0, 1] + dy * rot[1, 1] + dz * rot[2, 1]
     wz = dx * rot[0, 2] + dy * rot[1, 2] + dz * rot[2, 2]
     bilinear(flat, w, h, u, v, rad_out, k)
     return wx, wy, wz, p * (w * rows) / (2.0 * np.pi * np.pi * max(cl, 1e-12))
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def sample_one(table, flat, w, h, rows, rot, u1, u2, rad_out, k):
+    """One dome sample: world direction ``(x, y, z)`` and density per steradian; radiance into
+    ``rad_out[k]``. ``table``: the inversion table (:func:`inversion_table`)."""
+    u, v, p = sample_uv(table, w, rows, u1, u2)
+    return sample_at(flat, w, h, rows, rot, u, v, p, rad_out, k)
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -204,14 +218,6 @@ def prefetch_row_cdf(table, w, rows, u2):
     prefetch(table, start + w // 2)
     prefetch(table, start + w // 4)
     prefetch(table, start + (3 * w) // 4)
-
-
-@njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def prefetch_sample(table, flat, w, h, rows, u1, u2):
-    """Prefetch the texels :func:`sample_one` with ``(u1, u2)`` will read."""
-    row, col, _, _, _ = sample_cell(table, w, rows, u1, u2)     # between texel rows row, row + 1
-    prefetch(flat, 3 * (row * w + col))
-    prefetch(flat, 3 * (min(row + 1, h - 1) * w + col))
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

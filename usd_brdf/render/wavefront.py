@@ -33,7 +33,7 @@ from numba import njit
 
 from . import rng
 from .compiled_bsdf import bsdf_eval, bsdf_pdf, bsdf_sample
-from .environment import dome_uv, lookup_uv, prefetch_row_cdf, prefetch_lookup, prefetch_sample, sample_one
+from .environment import dome_uv, lookup_uv, prefetch_lookup, prefetch_row_cdf, sample_at, sample_uv
 from .path import FAR
 
 MAX_CANDIDATES = rng.MAX_CANDIDATES
@@ -78,13 +78,14 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
     ``s_pl``; plain NEE (``mode`` NEE) puts the light sample in slot 1 with its radiance,
     density and distance. ``s_need``: the slot's value is needed (the candidate or sample
     can carry light). Directions local (``s_wi``) and world (``s_ww``); ``s_uv`` scratch
-    (the dome map's ``u, v, cos(lat)`` of the BSDF directions).
+    (the dome map's ``u, v, cos(lat)`` of the BSDF directions; ``u, v, p_cell`` of the dome samples).
 
     Vertices go by chunks of :data:`CHUNK` in three passes, so that the dome's scattered
     table reads are prefetched a chunk's work ahead of their use: (A) the BSDF samples, the
     map coordinates of their directions (prefetching their texels) and the conditional CDF
-    lines the dome samples will search; (B) the texels of the dome samples (their CDFs now cached);
-    (C) the dome samples and lookups, the densities. Each vertex computes what it did in
+    lines the dome samples will search; (B) the dome samples' map coordinates (the CDF
+    inversion, :func:`.environment.sample_uv`, into ``s_uv`` of their slots), prefetching
+    their texels; (C) the dome samples' directions and lookups, the densities. Each vertex computes what it did in
     one pass, in the same order: the values do not depend on the chunking."""
     rec, p_cell, flat, dw, dh, drows, rot = dome
     lobes, (ts, cell) = mat[1], tab
@@ -131,9 +132,11 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
             continue
         for k in range(c0, c1):
             if light_ix[k] == dome_index:
-                for c in range(max(candidates, 1)):
+                for c in range(max(candidates, 1)):                # dome sample c: slot 1 + c
                     kd = rng.dome_sample_dim(c)
-                    prefetch_sample(rec, flat, dw, dh, drows, u[k, kd], u[k, kd + 1])
+                    uu, vv, pc = sample_uv(rec, dw, drows, u[k, kd], u[k, kd + 1])
+                    s_uv[k, 1 + c, 0], s_uv[k, 1 + c, 1], s_uv[k, 1 + c, 2] = uu, vv, pc
+                    prefetch_lookup(p_cell, flat, dw, dh, drows, uu, vv)
         for k in range(c0, c1):
             m = mats[k]
             ox, oy, oz = wo[k, 0], wo[k, 1], wo[k, 2]
@@ -143,7 +146,8 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
                 for c in range(candidates):
                     j = 1 + c
                     kd = rng.dome_sample_dim(c)
-                    sx, sy, sz, pl = sample_one(rec, flat, dw, dh, drows, rot, u[k, kd], u[k, kd + 1], s_le[k], j)
+                    sx, sy, sz, pl = sample_at(flat, dw, dh, drows, rot, s_uv[k, j, 0], s_uv[k, j, 1], s_uv[k, j, 2],
+                                               s_le[k], j)
                     a, b, cz = _to_local(frame, k, sx, sy, sz)
                     s_ww[k, j, 0], s_ww[k, j, 1], s_ww[k, j, 2] = sx, sy, sz
                     s_wi[k, j, 0], s_wi[k, j, 1], s_wi[k, j, 2] = a, b, cz
@@ -165,8 +169,8 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
                     s_pb[k, j] = pb if good else 0.0
                 continue
             if lk == dome_index:
-                sx, sy, sz, pl = sample_one(rec, flat, dw, dh, drows, rot, u[k, rng.LIGHT_SAMPLE],
-                                            u[k, rng.LIGHT_SAMPLE + 1], s_le[k], 1)
+                sx, sy, sz, pl = sample_at(flat, dw, dh, drows, rot, s_uv[k, 1, 0], s_uv[k, 1, 1], s_uv[k, 1, 2],
+                                           s_le[k], 1)             # dome sample 0 (LIGHT_SAMPLE), pass B
                 dist = np.inf
             else:
                 sx, sy, sz, pl, dist = pre_wi[k, 0], pre_wi[k, 1], pre_wi[k, 2], pre_pdf[k], pre_dist[k]
