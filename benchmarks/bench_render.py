@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import dataclasses
 import hashlib
 import json
 import os
@@ -77,6 +78,7 @@ REPO = Path(__file__).resolve().parents[1]
 PROBE = REPO / "tests" / "data" / "hdri" / "city.exr"     # CC0, tests/data/README.md
 DEPTH = 6
 REF_SPP = 4096
+CANDIDATES = RenderSettings().dome_candidates      # our dome estimator's candidates (--dome-candidates)
 REF_SEED = 7919            # the reference's seed: independent of the measured renders (seed 0)
 
 
@@ -140,7 +142,7 @@ def breakdown(tracer: Tracer, plain: Path, res: int, spp: int, kernel: str) -> d
     tracer.stats.update(rays=0, shadow_rays=0, paths=0)
     try:
         start = time.perf_counter()
-        render_scene(tracer, RenderSettings(res, res, spp, 0, DEPTH, 1, kernel=kernel))
+        render_scene(tracer, RenderSettings(res, res, spp, 0, DEPTH, 1, kernel=kernel, dome_candidates=CANDIDATES))
         total = time.perf_counter() - start
     finally:
         tracer.embree = timed.inner
@@ -211,7 +213,8 @@ def cold_first_render(kernel: str) -> dict:
 
 
 def profile_shares(tracer: Tracer, settings: RenderSettings, top: int = 8) -> dict:
-    small = RenderSettings(settings.width // 2, settings.height // 2, 8, settings.seed, settings.max_depth, 1)
+    small = RenderSettings(settings.width // 2, settings.height // 2, 8, settings.seed, settings.max_depth, 1,
+                           kernel=settings.kernel, dome_candidates=settings.dome_candidates)
     prof = cProfile.Profile()
     prof.enable()
     tracer.render_samples(small, 0, small.spp)
@@ -304,8 +307,8 @@ def time_to_equal_error(tracer: Tracer, plain: Path, res: int, spp: int, ref_spp
     mask = geometry_mask(tracer, res)
     levels = sorted({max(spp // 4, 1), spp})
     threads = os.cpu_count() or 1
-    curves = {"ours": error_curve(lambda n: render_scene(tracer, RenderSettings(res, res, n, 0, DEPTH, threads,
-                                                                               kernel=kernel)), levels, ref, mask)}
+    curves = {"ours": error_curve(lambda n: render_scene(tracer, RenderSettings(
+        res, res, n, 0, DEPTH, threads, kernel=kernel, dome_candidates=CANDIDATES)), levels, ref, mask)}
     import mitsuba as mi
 
     for variant in ("scalar_rgb", "llvm_ad_rgb"):
@@ -436,6 +439,7 @@ def scale_out(workers: int, res: int, spp: int) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    global CANDIDATES
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--res", type=int, default=256)
     parser.add_argument("--spp", type=int, default=64)
@@ -448,7 +452,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--thread-scaling", action="store_true", help="time the render on one thread too")
     parser.add_argument("--breakdown", action="store_true",
                         help="one-thread budget: time inside Embree, rest per vertex, what each throughput bar needs")
+    parser.add_argument("--dome-candidates", type=int, help="our resampled dome estimator's candidates per strategy "
+                        f"(default {CANDIDATES}; 0: plain NEE)")
     args = parser.parse_args(argv)
+    if args.dome_candidates is not None:
+        CANDIDATES = args.dome_candidates
     if args.workers:
         report = scale_out(args.workers, args.res, args.spp)
         print(json.dumps(report))
@@ -467,7 +475,8 @@ def main(argv: list[str] | None = None) -> int:
         start = time.perf_counter()
         tracer = Tracer(load_scene(scene_path, overrides=crossval.models(), working_space="Linear Rec.709 (sRGB)"))
         t_load = time.perf_counter() - start
-        settings = RenderSettings(args.res, args.res, args.spp, 0, DEPTH, threads, kernel=args.kernel)
+        settings = RenderSettings(args.res, args.res, args.spp, 0, DEPTH, threads, kernel=args.kernel,
+                                  dome_candidates=CANDIDATES)
         start = time.perf_counter()
         render_scene(tracer, RenderSettings(32, 32, 4, 0, DEPTH, threads, kernel=args.kernel))   # compile the kernels
         t_first = time.perf_counter() - start
@@ -479,7 +488,7 @@ def main(argv: list[str] | None = None) -> int:
         scaling = {}
         if args.thread_scaling:
             start = time.perf_counter()
-            render_scene(tracer, RenderSettings(args.res, args.res, args.spp, 0, DEPTH, 1, kernel=args.kernel))
+            render_scene(tracer, dataclasses.replace(settings, threads=1))
             t_one = time.perf_counter() - start
             scaling = {"one_thread_render_s": round(t_one, 2), "thread_speedup": round(t_one / t_ours, 2)}
         theirs = mitsuba_times(plain, args.res, args.spp)
@@ -492,6 +501,7 @@ def main(argv: list[str] | None = None) -> int:
     vertices = stats["rays"]
     result = {
         "res": args.res, "spp": args.spp, "max_depth": DEPTH, "threads": threads, "kernel": tracer.kernel_for(settings),
+        "dome_candidates": CANDIDATES,
         "first_render_s": round(t_first, 2), "load": os.getloadavg()[0],
         "usd_brdf_load_s": round(t_load, 2), "usd_brdf_render_s": round(t_ours, 2),
         "usd_brdf_samples_per_s": round(samples / t_ours),
