@@ -95,6 +95,34 @@ def test_console_script_exit_codes_and_debug(tmp_path):
     assert dbg.returncode != 0 and "Traceback" in dbg.stderr
 
 
+_NESTED_INTERRUPT = """
+import ctypes, sys
+from usd_brdf.cli import table
+from usd_brdf.cli.main import main
+
+def interrupted_in_nested_pyrun(args):  # a Ctrl-C inside code that usd-core runs through PyRun_String
+    run = ctypes.pythonapi.PyRun_String
+    run.restype, run.argtypes = ctypes.py_object, [ctypes.c_char_p, ctypes.c_int, ctypes.py_object, ctypes.py_object]
+    run(b"raise KeyboardInterrupt", 257, {}, {})
+
+table.cmd_info = interrupted_in_nested_pyrun
+sys.exit(main(["table", "info", "x.exr"]))
+"""
+
+
+def test_an_interrupt_caught_after_nested_python_exits_with_code_4_not_by_sigint(tmp_path):
+    """CPython kills a ``python -m`` process with SIGINT at exit when a KeyboardInterrupt once
+    left ``PyRun_String``-run code, even though ``main`` caught it (the demo exited -2 instead of 4
+    about half the time). ``main`` clears that flag whenever it returns the interrupted code."""
+    (tmp_path / "nested_interrupt.py").write_text(_NESTED_INTERRUPT)
+    env = dict(__import__("os").environ, PYTHONPATH=str(REPO))
+    proc = subprocess.run([sys.executable, "-m", "nested_interrupt"], cwd=tmp_path, env=env, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 4, proc.stderr[-2000:]
+    assert proc.stderr.strip().splitlines() == [
+        "usd-brdf: interrupted; nothing half-written is left under the output's name"]
+
+
 # --- resample ------------------------------------------------------------------------
 
 

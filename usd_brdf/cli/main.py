@@ -67,7 +67,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     with warnings.catch_warnings():
         warnings.simplefilter("default")  # a user sees every data warning, once
         warnings.showwarning = _one_line_warnings
-        return int(_run(args))
+        code = int(_run(args))
+    if code == ExitCode.INTERRUPTED:
+        _forget_nested_keyboard_interrupt()
+    return code
+
+
+def _forget_nested_keyboard_interrupt() -> None:
+    """Make an interrupt we handled exit with our code, not by SIGINT.
+
+    CPython sets a sticky flag when a KeyboardInterrupt leaves code run through
+    ``PyRun_String`` (usd-core's libusd_ms links it), and at exit kills the process with SIGINT
+    if the flag is set, even when the exception was caught further up: ``demo`` interrupted
+    mid-stage then ended with -2 instead of 4 about half the time. Each ``PyRun_SimpleString``
+    clears the flag before it runs, so running an empty one clears it. Not CPython: nothing to do.
+    """
+    try:
+        import ctypes
+
+        ctypes.pythonapi.PyRun_SimpleString(b"pass")
+    except (ImportError, AttributeError, OSError):
+        pass
 
 
 def _refuse_overwriting_inputs(args: argparse.Namespace) -> None:
