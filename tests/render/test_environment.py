@@ -183,3 +183,29 @@ def test_the_sampled_cell_is_monotone_in_each_coordinate(city):
     cells = _cells_of(city, d)
     assert len(np.unique(cells // w)) == 1
     assert np.all(np.diff(cells % w) >= 0)
+
+
+def test_the_guided_search_finds_the_step_a_full_search_finds(city):
+    """The guide tables only shorten the search: row and column are the CDF steps holding
+    ``u`` (``searchsorted``), at random points and at and just below every guide threshold."""
+    from usd_brdf.render.environment import sample_cell
+
+    h, w = city.shape
+    rows = h - 1
+    table = city._table
+    row_cdf = table[:rows + 1]
+    thresholds = np.arange(rows) / rows
+    u2 = np.concatenate([np.random.default_rng(3).random(300), thresholds, np.nextafter(thresholds[1:], 0.0)])
+    for k, b in enumerate(u2):
+        a = (k * 0.618034) % 1.0
+        if k % 3 == 0:                                    # column thresholds of the row too
+            a = (k % w) / w
+        elif k % 3 == 1:
+            a = np.nextafter(((k % (w - 1)) + 1) / w, 0.0)
+        row, col, p, s, t = sample_cell(table, w, rows, a, b)
+        assert row == np.searchsorted(row_cdf, b, side="right") - 1
+        start = 2 * (rows + 1) + row * (w + 1)
+        col_cdf = table[start:start + w + 1]
+        assert col == np.searchsorted(col_cdf, a, side="right") - 1
+        assert p == city._p_cell[row * w + col]
+        assert 0.0 <= s <= 1.0 and 0.0 <= t <= 1.0

@@ -20,6 +20,7 @@ import numpy as np
 from ..table.sampling import TableSampler
 from . import compiled_bsdf as cb
 from .bsdf import CosineLobe, GgxLobe
+from .environment import inversion_table
 from .lights import DomeLight
 
 
@@ -160,5 +161,5 @@ def pack(tracer) -> Packed | str:
         h, w = env.shape
         dome = (env._table, env._p_cell, env._flat, w, h, env._rows, env.to_world)
     else:
-        dome = (np.array([0.0, 1.0, 0.0, 1.0]), np.ones(1), np.zeros((1, 3), np.float32), 1, 1, 1, np.eye(3))
+        dome = (inversion_table(np.ones((1, 1)))[0], np.ones(1), np.zeros((1, 3), np.float32), 1, 1, 1, np.eye(3))
     return Packed(mat, tab, dome, domes[0] if domes else -1, compiled, textured)

@@ -9,7 +9,7 @@ world space. Radiance is bilinear between the pixels, so the sphere is cut into 
 which radiance mixes only those four. Sampling draws a cell with probability
 proportional to its solid angle times the largest Rec.709 luminance of its four
 corners, by inverting the rows' marginal CDF and then the row's conditional CDF (two
-binary searches; monotone in each of ``u1, u2``, so a stratified sampler's strata map to
+guided searches; monotone in each of ``u1, u2``, so a stratified sampler's strata map to
 strata of the map and a small bright sun is hit by its share of a pixel's samples, not
 by chance as through an alias table), then a point uniform in ``(u, v)`` in it; the density per steradian (no cosine) is
 ``p_cell W (H - 1) / (2 pi^2 sin(theta))``, and :meth:`Environment.pdf` finds the same
@@ -98,11 +98,15 @@ class Environment:
 def inversion_table(weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The 2D inversion table of the cell weights ``(rows, W)`` and the cells' probabilities.
 
-    The table is one float64 array: the marginal CDF of the rows (``rows + 1`` values, 0 to
-    1), then each row's conditional CDF over its columns (``W + 1`` values each; uniform for
-    a row of no weight, which is never drawn). A cell's probability is the product of its
-    row's and its column's CDF steps, computed as :func:`sample_one` computes it, so
-    :meth:`Environment.pdf` and a sample agree bit for bit."""
+    The table is one float64 array (offsets in :func:`sample_cell`): the marginal CDF of the
+    rows (``rows + 1`` values, 0 to 1) and its guide, then each row's conditional CDF over
+    its columns (``W + 1`` values each; uniform for a row of no weight, which is never
+    drawn), then their guides. The guide of a CDF of ``n`` steps holds, for ``j = 0..n``,
+    the last step starting at or below ``j / n`` (an integer as float64): the search for
+    ``u`` starts between the guides of ``floor(u n)`` and the next, a step or two instead of
+    ``log2 n``. A cell's probability is the product of its row's and its column's CDF
+    steps, computed as :func:`sample_cell` computes it, so :meth:`Environment.pdf` and a
+    sample agree bit for bit."""
     rows, w = weight.shape
     row_w = weight.sum(axis=1)
     row_cdf = np.concatenate([[0.0], np.cumsum(row_w)]) / row_w.sum()
@@ -112,14 +116,31 @@ def inversion_table(weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     col_cdf = np.concatenate([np.zeros((rows, 1)), np.cumsum(cond, axis=1)], axis=1)
     col_cdf[:, -1] = 1.0
     p_cell = (np.diff(row_cdf)[:, None] * np.diff(col_cdf, axis=1)).ravel()
-    return np.ascontiguousarray(np.concatenate([row_cdf, col_cdf.ravel()])), p_cell
+    col_guide = np.stack([_guide(c) for c in col_cdf])
+    table = np.concatenate([row_cdf, _guide(row_cdf), col_cdf.ravel(), col_guide.ravel()])
+    return np.ascontiguousarray(table), p_cell
+
+
+def _guide(cdf: np.ndarray) -> np.ndarray:
+    """For a CDF of ``n`` steps (``n + 1`` values): the last step ``i`` with ``cdf[i] <= j / n``, ``j = 0..n``."""
+    n = len(cdf) - 1
+    return np.clip(np.searchsorted(cdf, np.arange(n + 1) / n, side="right") - 1, 0, n - 1).astype(np.float64)
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _invert(table, start, n, u):
+def _invert(table, start, guide, n, u):
     """The step ``i`` of the CDF ``table[start : start + n + 1]`` with ``cdf[i] <= u < cdf[i + 1]``
-    (``u`` in [0, 1)), and ``u``'s position in it in [0, 1)."""
-    lo, hi = 0, n
+    (``u`` in [0, 1)), its width, and ``u``'s position in it in [0, 1). ``guide``: the offset
+    of the CDF's guide (:func:`inversion_table`); the bounds it gives are checked, so the
+    step is the same as a binary search over the whole CDF finds, whatever the rounding of
+    ``u n``."""
+    j = min(int(u * n), n - 1)
+    lo = int(table[guide + j])
+    hi = min(int(table[guide + j + 1]) + 1, n)
+    while lo > 0 and table[start + lo] > u:
+        lo -= 1
+    while hi < n and table[start + hi] <= u:
+        hi += 1
     while hi - lo > 1:
         mid = (lo + hi) >> 1
         if table[start + mid] <= u:
@@ -131,13 +152,21 @@ def _invert(table, start, n, u):
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _row_cdf(w, rows, row):
+    """Offsets of row ``row``'s conditional CDF and of its guide in the inversion table."""
+    base = 2 * (rows + 1)
+    return base + row * (w + 1), base + (rows + row) * (w + 1)
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def sample_cell(table, w, rows, u1, u2):
     """The cell ``(row, col)`` of a dome sample, its probability, and the point's position in
     it ``(s, t)``: the row by the marginal CDF at ``u2``, the column by the row's conditional
     CDF at ``u1``. Monotone in each coordinate, so stratified ``(u1, u2)`` stay stratified
     over the map (unlike an alias table), the sun's cells included."""
-    row, p_row, t = _invert(table, 0, rows, u2)
-    col, p_col, s = _invert(table, rows + 1 + row * (w + 1), w, u1)
+    row, p_row, t = _invert(table, 0, rows + 1, rows, u2)
+    start, guide = _row_cdf(w, rows, row)
+    col, p_col, s = _invert(table, start, guide, w, u1)
     return row, col, p_row * p_col, s, t
 
 
@@ -210,14 +239,15 @@ def prefetch_lookup(p_cell, flat, w, h, rows, u, v):
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def prefetch_row_cdf(table, w, rows, u2):
-    """Prefetch the first lines of the conditional CDF :func:`sample_one` with ``u2`` will
-    search (the marginal CDF of the rows is small and stays cached)."""
-    row, _, _ = _invert(table, 0, rows, u2)
-    start = rows + 1 + row * (w + 1)
-    prefetch(table, start + w // 2)
-    prefetch(table, start + w // 4)
-    prefetch(table, start + (3 * w) // 4)
+def prefetch_row_cdf(table, w, rows, u1, u2):
+    """Prefetch the lines of the conditional CDF :func:`sample_one` with ``(u1, u2)`` will
+    search: its guide entry and the CDF where the guide points (the marginal CDF of the
+    rows is small and stays cached)."""
+    row, _, _ = _invert(table, 0, rows + 1, rows, u2)
+    start, guide = _row_cdf(w, rows, row)
+    j = min(int(u1 * w), w - 1)
+    prefetch(table, guide + j)
+    prefetch(table, start + j)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -111,7 +111,7 @@ def sample_vertex(mat, tab, dome, dome_index, n_lights, candidates, frame, ng, w
                 continue
             for c in range(max(candidates, 1)):                 # the dome samples' conditional CDFs
                 kd = rng.dome_sample_dim(c)
-                prefetch_row_cdf(rec, dw, drows, u[k, kd + 1])
+                prefetch_row_cdf(rec, dw, drows, u[k, kd], u[k, kd + 1])
             if candidates == 0:
                 continue
             mode[k] = MODE_RIS
