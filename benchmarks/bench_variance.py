@@ -10,7 +10,8 @@ low-discrepancy sampler, the variance per sample *at that spp*: it falls faster 
   each sampler and Mitsuba 3 (``independent`` sampler) at the same spp and depth;
   ratios ours / Mitsuba, and the relative difference of the means (bias check);
 * ``--demo DIR`` (a demo output folder: ``shot/``, ``set/``, ``renders/``): the silk
-  shot; per-sample variance inside the cloth mask for each sampler, and FLIP between
+  shot; per-sample variance inside the cloth mask for each sampler (with its CPU seconds
+  per render and variance x CPU time against the first config), and FLIP between
   two independent-seed renders at ``--demo-spp`` (the noise part of the demo's FLIP)
   and against the demo's plate (the demo's measured FLIP), through the demo's compare.
 
@@ -178,8 +179,11 @@ def demo_shot(demo: Path, res: int, spp: int, n_seeds: int, flip_spp: int, confi
                  "seeds": n_seeds, "flip_res": frame, "flip_spp": flip_spp}
     small = full[::frame // res, ::frame // res] if frame % res == 0 and frame >= res else np.ones((res, res), bool)
     var = {}
+    ours(tracer, 16, 1, [0], configs[0], depth=8)                  # compile (or load) the kernels before timing
     for s in configs:
+        start = time.process_time()
         stack = ours(tracer, res, spp, range(1, n_seeds + 1), s, depth=8)
+        out[f"{s}_cpu_s_per_render"] = round((time.process_time() - start) / n_seeds, 3)
         var[s] = per_sample_variance(stack, spp)
         out[f"{s}_cloth_per_sample_variance"] = _summary(var[s], small)
         out[f"{s}_cloth_relative_sd"] = round(float(np.sqrt(var[s][small] / np.maximum(
@@ -187,6 +191,9 @@ def demo_shot(demo: Path, res: int, spp: int, n_seeds: int, flip_spp: int, confi
     for c in configs[1:]:
         out[f"cloth_variance_ratio_{c}_to_{configs[0]}"] = round(
             float(var[c][small].mean() / var[configs[0]][small].mean()), 3)
+        out[f"cloth_variance_x_cpu_ratio_{c}_to_{configs[0]}"] = round(
+            float(var[c][small].mean() * out[f"{c}_cpu_s_per_render"] /
+                  (var[configs[0]][small].mean() * out[f"{configs[0]}_cpu_s_per_render"])), 3)
     if flip_spp:
         with tempfile.TemporaryDirectory() as tmp:
             space = loaded.working_space
