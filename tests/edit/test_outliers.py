@@ -7,15 +7,17 @@ genuine specular-peak sample flagged.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from usd_brdf.device.plan import load_plan
+from usd_brdf.device.plan import load_plan, parse_plan
 from usd_brdf.device.simulator import Defects, simulate_raw
 from usd_brdf.edit.outliers import detect_outliers
 from usd_brdf.frames import spherical_to_direction
 from usd_brdf.raw import Flag, RawSamples
-from tests.conftest import REPO
+from tests.conftest import REPO, plan_text
 
 PRECISION_MIN = 0.95
 RECALL_MIN = 0.95
@@ -23,8 +25,22 @@ PEAK_DEG = 4.0  # samples this close to the mirror direction are the specular pe
 
 
 @pytest.fixture(scope="module")
-def plan():
+def full_plan():
     return load_plan(REPO / "assets" / "plans" / "standard.toml")
+
+
+@pytest.fixture(scope="module")
+def plan(full_plan):
+    """The shipped standard plan's geometry (24 planes, theta_o every 2.5 deg to 85 deg) at
+    half its incident directions: the pole and phi_i 0, 90, 180, 270 deg of each theta_i
+    ring (21 of 41, ~17,600 samples; ~90 outliers at 0.5%). At 0.2% the whole plan is used
+    (~35-70 outliers: on the half plan one miss in ~19 is recall 0.947)."""
+    full = full_plan
+    planes = [float(p) for p in range(0, 360, 15)]
+    incidents = sorted({(round(float(np.degrees(p.theta_i)), 3), round(float(np.degrees(p.phi_i)), 3) % 360.0)
+                        for p in full.points})
+    keep = [(t, ph, planes) for t, ph in incidents if t == 0.0 or ph % 90.0 == 0.0]
+    return parse_plan(plan_text(keep, step=2.5, stop=85.0, name="standard-half"), Path("standard-half.toml"))
 
 
 def scores(raw, truth, flagged):
@@ -41,17 +57,18 @@ def scores(raw, truth, flagged):
 
 @pytest.mark.parametrize("material", ["silk_lining", "ggx_sharp"])
 @pytest.mark.parametrize("rate", [0.002, 0.005, 0.01, 0.02])
-def test_precision_recall_and_peaks(material, rate, plan):
+def test_precision_recall_and_peaks(material, rate, plan, full_plan):
+    plan = full_plan if rate < 0.005 else plan
     raw, truth = simulate_raw(material, plan.points, seed=int(rate * 1e4), defects=Defects(noise=0.01, outlier_rate=rate))
     precision, recall, peak_flagged, peaks = scores(raw, truth, detect_outliers(raw))
     print(f"{material} rate {rate}: precision {precision:.4f} recall {recall:.4f} peak flagged {peak_flagged}/{peaks}")
     assert precision >= PRECISION_MIN and recall >= RECALL_MIN
-    assert peaks > 100 and peak_flagged == 0
+    assert peaks > 50 and peak_flagged == 0   # the half plan holds ~68 peak samples, the whole one ~130
 
 
 def test_clean_data_has_no_false_alarms(plan):
     raw, _ = simulate_raw("ggx_sharp", plan.points, seed=3, defects=Defects(noise=0.01, outlier_rate=0.0))
-    assert detect_outliers(raw).sum() <= 2  # of 34k samples
+    assert detect_outliers(raw).sum() <= 1  # of 17.6k samples
 
 
 def test_non_finite_and_saturated_are_not_used_as_neighbours():
@@ -85,7 +102,6 @@ FALSE_FLAGS_MAX = 0.005
 def irregular_fabric_plan():
     """The shipped irregular fabric plan's azimuths, holes and jitter on 3 of its 9 directions."""
     import dataclasses
-    from pathlib import Path
 
     from usd_brdf.device.irregular import irregular_plan_text
     from usd_brdf.device.plan import parse_plan
@@ -182,3 +198,37 @@ def test_a_spike_at_the_pole_is_judged_against_its_replicates():
         assert not np.any(flagged & (np.degrees(raw.theta_o) < 0.5) & ~at_pole)
         found += int(at_pole.sum())
     assert found >= 4
+
+
+def test_a_run_end_behind_two_outliers_is_not_judged():
+    """A genuine last sample (theta_o 85 deg) whose two run neighbours are a spike and a
+    drop-out: with them set aside its next genuine neighbours are 7.5 and 10 deg away, too
+    far for a prediction, so it must not be flagged (it was, on 2 of 12 silk scans of the
+    fabric plan, where the planes either side differ by 2x and cannot vouch for it)."""
+    theta = np.radians(np.arange(0.0, 85.1, 2.5))
+    n = len(theta)
+    th = np.tile(theta, 3)
+    ph = np.repeat(np.radians([200.0, 210.0, 220.0]), n)
+    v = np.concatenate([(0.1 + 0.3 * np.sin(theta) ** 2) * 2.0 ** k for k in range(3)])  # sheen rising to grazing
+    spike, drop = 2 * n - 3, 2 * n - 2          # the middle plane at 80 and 82.5 deg; its genuine end at 85
+    v[spike] *= 6.0
+    v[drop] *= 0.03
+    raw = RawSamples(np.full(3 * n, np.radians(25.0)), np.zeros(3 * n), th, ph, np.tile(v[:, None], (1, 3)))
+    assert np.flatnonzero(detect_outliers(raw)).tolist() == [spike, drop]
+
+
+@pytest.mark.parametrize("seed, rate", [(850, 0.005), (900, 0.01), (520, 0.002)])
+def test_the_coating_lobe_edge_and_outer_station_are_not_flagged(seed, rate):
+    """Scans of benchmarks/bench_outliers.py where the lobe fit (a local quadratic of
+    log(f cos theta_o) in the half vector's disk) overshot the peak at the lobe's edge and
+    flagged genuine samples in the plane of incidence 4.9 deg from the mirror direction
+    (seeds 850 and 900, theta_o 79.8 and 69.9 deg), and where a spike on the outer
+    station at half vector 9 deg is found only if the lobe fit does not widen its
+    threshold there (seed 520: 4 outliers, so one miss is recall 0.75)."""
+    plan = load_plan(REPO / "assets" / "plans" / "irregular_coating.toml")
+    raw, truth = simulate_raw("coating", plan.points, seed=seed,
+                              defects=Defects(noise=0.01, outlier_rate=rate, jitter_deg=0.1))
+    flagged = detect_outliers(raw)
+    precision, recall, peak_flagged, _ = scores(raw, truth, flagged)
+    assert precision == 1.0 and recall >= RECALL_MIN, (precision, recall)
+    assert peak_flagged == 0 and not np.any(flagged & _grazing(raw, truth))

@@ -130,7 +130,12 @@ def _ratio(samples: RawSamples, run: Run, usable_not: np.ndarray, params: Outlie
 
 
 def _run_outliers(samples: RawSamples, run: Run, base: np.ndarray, params: OutlierParams) -> list[int]:
-    """Outliers of one run, worst first, then re-checked one by one."""
+    """Outliers of one run, worst first, then re-checked one by one.
+
+    The re-check keeps a sample only when its run, with the other candidates set aside,
+    still predicts it and disagrees: a run end whose neighbours were the outliers, and
+    whose next genuine neighbours are beyond ``MIN_GAP_DEG``, is not judged (as a sample
+    alone beyond a hole is not)."""
     out: list[int] = []
     taken = base.copy()
     for _ in range(len(run.index) // 3):  # at most a third of a run can be outliers
@@ -146,7 +151,7 @@ def _run_outliers(samples: RawSamples, run: Run, base: np.ndarray, params: Outli
         others = taken.copy()
         others[j] = False
         ratio = _ratio(samples, run, others, params)[np.flatnonzero(run.index == j)[0]]
-        if not np.isfinite(ratio) or ratio > 1.0:
+        if np.isfinite(ratio) and ratio > 1.0:
             kept.append(j)
     return kept
 

@@ -29,7 +29,11 @@ A sample is an outlier when
   a microfacet lobe is round and smooth (``D(h)`` times slowly varying terms, the
   ``1 / cos theta_o`` of the BRDF taken out), where in ``wo`` it is stretched at
   grazing; a spike is not smooth in either. Its threshold is ``LOBE_FACTOR`` times
-  the one above (the lobe is sampled coarsely, and its fit is looser). Scans whose runs are
+  the one above (the lobe is sampled coarsely, and its fit is looser), without the
+  outer station's ``OUTER_FACTOR``: the lobe's prediction is never taken past the range
+  of the neighbours it is fitted to (:func:`_bounded_residuals`; a quadratic over a
+  steep lobe's edge overshoots the peak, and flagged genuine samples 4.9 deg from the
+  mirror direction), so there it does not extrapolate outward. Scans whose runs are
   further apart than ``LOBE_PLANE_GAP_DEG`` in azimuth (median; the tidy quick plan's
   8 planes), or whose lobe holds ``NEIGHBOURS`` samples or fewer, leave it to the run
   as before;
@@ -74,6 +78,12 @@ def is_sparse(samples: RawSamples, group: Incident) -> bool:
 
 def _local_quadratic(xy: np.ndarray, y: np.ndarray, trusted: np.ndarray) -> np.ndarray:
     """Leave-one-out prediction ``(n, C)`` of ``y`` at each ``xy`` from its trusted neighbours."""
+    return _local_fit(xy, y, trusted)[0]
+
+
+def _local_fit(xy: np.ndarray, y: np.ndarray, trusted: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(prediction, lo, hi)``, each ``(n, C)``: the leave-one-out weighted quadratic at each
+    ``xy`` and the range of the trusted neighbours' ``y`` it was fitted to."""
     pool = np.flatnonzero(trusted)
     k = min(NEIGHBOURS + 1, len(pool))
     dist, j = cKDTree(xy[pool]).query(xy, k=k)
@@ -86,17 +96,30 @@ def _local_quadratic(xy: np.ndarray, y: np.ndarray, trusted: np.ndarray) -> np.n
     w = (1.0 - (dist / (1.01 * dist.max(axis=1, keepdims=True) + 1e-12)) ** 3) ** 3
     ata = np.einsum("nk,nki,nkj->nij", w, a, a) + 1e-9 * np.eye(6)
     aty = np.einsum("nk,nki,nkc->nic", w, a, y[j])
-    return np.linalg.solve(ata, aty)[:, 0, :]
+    return np.linalg.solve(ata, aty)[:, 0, :], y[j].min(axis=1), y[j].max(axis=1)
 
 
-def _limits(samples: RawSamples, idx: np.ndarray, k: float) -> np.ndarray:
-    """Per-sample log threshold: ``max(k * relative sigma, floor)``, times ``OUTER_FACTOR`` on the outer station."""
+def _bounded_residuals(xy: np.ndarray, y: np.ndarray, trusted: np.ndarray) -> np.ndarray:
+    """Leave-one-out log residuals ``(n, C)`` against the local quadratic or, where that
+    overshoots the range of the neighbours it was fitted to, against that range, whichever
+    the sample agrees with better (worst channel). At the edge of a steep lobe a quadratic
+    extrapolates beyond the peak. Against the same neighbours a residual never grows, so
+    a round sets nothing aside that the quadratic alone would keep; where the quadratic
+    stays within its neighbours' range (almost everywhere) the two are the same."""
+    pred, lo, hi = _local_fit(xy, y, trusted)
+    fitted, bounded = y - pred, y - np.clip(pred, lo, hi)
+    use = np.max(np.abs(bounded), axis=1) < np.max(np.abs(fitted), axis=1)
+    return np.where(use[:, None], bounded, fitted)
+
+
+def _limits(samples: RawSamples, idx: np.ndarray, k: float, outer_factor: float = OUTER_FACTOR) -> np.ndarray:
+    """Per-sample log threshold: ``max(k * relative sigma, floor)``, times ``outer_factor`` on the outer station."""
     noise = 0.0
     if samples.sigma is not None:
         noise = np.max(samples.sigma[idx] / np.maximum(np.abs(samples.values[idx]), TINY), axis=1)
     limit = np.maximum(k * noise, SPARSE_LOG_RATIO)
     outer = samples.theta_o[idx] >= samples.theta_o[idx].max() - np.radians(OUTER_STATION_DEG)
-    return np.where(outer, OUTER_FACTOR * limit, limit)
+    return np.where(outer, outer_factor * limit, limit)
 
 
 def _hemisphere_suspects(samples: RawSamples, idx: np.ndarray, usable: np.ndarray, k: float):
@@ -164,10 +187,10 @@ def _lobe_suspects(samples: RawSamples, idx: np.ndarray, usable: np.ndarray, nea
     xy = _half_vectors(samples, idx[sel])[:, :2]
     cos_o = np.maximum(np.cos(samples.theta_o[idx[sel]]), 1e-3)
     y = np.log(np.maximum(samples.values[idx[sel]], TINY)) + np.log(cos_o)[:, None]
-    limit = LOBE_FACTOR * _limits(samples, idx, k)[sel]
+    limit = LOBE_FACTOR * _limits(samples, idx, k, outer_factor=1.0)[sel]
     trusted = np.ones(len(sel), bool)
     for _ in range(MAX_ROUNDS):
-        resid = y - _local_quadratic(xy, y, trusted)
+        resid = _bounded_residuals(xy, y, trusted)
         again = np.max(np.abs(resid), axis=1) <= limit
         if np.array_equal(again, trusted):
             break
