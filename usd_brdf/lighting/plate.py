@@ -79,16 +79,27 @@ def sample_chart(plate: np.ndarray, rect: tuple[int, int, int, int]) -> np.ndarr
     return np.array(out)
 
 
-def _de2000_working(a: np.ndarray, b: np.ndarray, working: str, ocio: str | None) -> np.ndarray:
+def _working_to_xyz(working: str, ocio: str | None) -> np.ndarray:
+    """3x3: linear ``working`` RGB to CIE XYZ (D65 white, Y = 1 for white), via Linear Rec.709."""
     import colour
 
     from ..color.names import LINEAR_REC709
     from ..color.ocio import matrix
 
-    m = matrix(working, LINEAR_REC709, ocio)
-    space = colour.RGB_COLOURSPACES["sRGB"]
-    lab = [colour.XYZ_to_Lab(colour.RGB_to_XYZ(v @ m.T, space, apply_cctf_decoding=False)) for v in (a, b)]
-    return np.asarray(colour.difference.delta_E_CIE2000(*lab))
+    return colour.RGB_COLOURSPACES["sRGB"].matrix_RGB_to_XYZ @ matrix(working, LINEAR_REC709, ocio)
+
+
+def _lab(rgb: np.ndarray, to_xyz: np.ndarray) -> np.ndarray:
+    """CIE L*a*b* (D65, 2 degree observer) of linear working-space RGB (N, 3)."""
+    import colour
+
+    return colour.XYZ_to_Lab(rgb @ to_xyz.T)
+
+
+def _de2000(lab_a: np.ndarray, lab_b: np.ndarray) -> np.ndarray:
+    import colour
+
+    return np.asarray(colour.difference.delta_E_CIE2000(lab_a, lab_b))
 
 
 def calibrate_grey(plate: np.ndarray, rect) -> Calibration:
@@ -116,9 +127,11 @@ def calibrate_chart(plate: np.ndarray, rect, working: str, ocio: str | None = No
                             "is the rectangle on the chart, and the chart not clipped?)")
     solution, *_ = np.linalg.lstsq(measured[use], reference[use], rcond=None)
     start = solution.T.ravel()
+    to_xyz = _working_to_xyz(working, ocio)          # hoisted: least_squares calls residuals ~3000 times
+    reference_lab = _lab(reference[use], to_xyz)
 
     def residuals(p):
-        return _de2000_working(np.maximum(measured[use] @ p.reshape(3, 3).T, 1e-9), reference[use], working, ocio)
+        return _de2000(_lab(np.maximum(measured[use] @ p.reshape(3, 3).T, 1e-9), to_xyz), reference_lab)
 
     refined = least_squares(residuals, start, x_scale="jac")
     m = refined.x.reshape(3, 3) if refined.cost <= 0.5 * np.sum(residuals(start) ** 2) else solution.T
