@@ -11,6 +11,7 @@ Target: the whole comparison in <= 10 s on this machine. One JSON line.
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import tempfile
@@ -27,7 +28,7 @@ W, H = 2048, 1080
 def _write(path: Path, pixels: np.ndarray) -> None:
     import OpenImageIO as oiio
 
-    spec = oiio.ImageSpec(W, H, 3, oiio.FLOAT)
+    spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], 3, oiio.FLOAT)
     spec.attribute("compression", "zip")
     spec.attribute("usdBrdf:colorSpace", "Linear Rec.709 (sRGB)")
     buf = oiio.ImageBuf(spec)
@@ -36,11 +37,16 @@ def _write(path: Path, pixels: np.ndarray) -> None:
 
 
 def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--size", nargs=2, type=int, default=(W, H), metavar=("W", "H"),
+                    help=f"the frame (default {W} {H}; the target applies to the default only)")
+    w, h = ap.parse_args().size
     from usd_brdf.compare.compare import compare
     from usd_brdf.render.scene import read_latlong
 
     probe = read_latlong(str(PROBE))
-    tiled = np.tile(probe, (3, 2, 1))[:H, :W] * 0.5
+    reps = (-(-h // probe.shape[0]), -(-w // probe.shape[1]), 1)
+    tiled = np.tile(probe, reps)[:h, :w] * 0.5
     rng = np.random.default_rng(0)
     render = np.maximum(tiled * 1.05 + 0.01 * rng.standard_normal(tiled.shape), 0.0)
     with tempfile.TemporaryDirectory() as tmp:
@@ -48,7 +54,7 @@ def main() -> int:
         _write(tmp / "photo.exr", tiled)
         _write(tmp / "cg.exr", render)
         start = time.perf_counter()
-        report = compare(tmp / "cg.exr", tmp / "photo.exr", tmp / "report", rois=["centre=512,270,1024,540"])
+        report = compare(tmp / "cg.exr", tmp / "photo.exr", tmp / "report", rois=[f"centre={w // 4},{h // 4},{w // 2},{h // 2}"])
         total = time.perf_counter() - start
         size = sum(p.stat().st_size for p in (tmp / "report").iterdir())
         # The by-hand alternative: the two libraries, single pass, on the same display images.
@@ -64,8 +70,9 @@ def main() -> int:
         lab = [colour.XYZ_to_Lab(display_to_xyz(x, "sRGB - Display")) for x in (a, b)]
         colour.difference.delta_E_CIE2000(*lab)
         by_hand = time.perf_counter() - start
-    print(json.dumps({"width": W, "height": H, "compare_s": round(total, 2), "target_s": 10.0,
-                      "within_target": total <= 10.0, "timings_s": report.timings_s,
+    target = 10.0 if (w, h) == (W, H) else None
+    print(json.dumps({"width": w, "height": h, "compare_s": round(total, 2), "target_s": target,
+                      "within_target": None if target is None else total <= target, "timings_s": report.timings_s,
                       "libraries_by_hand_metrics_only_s": round(by_hand, 2),
                       "ratio_by_hand_to_ours": round(by_hand / total, 2), "report_bytes": size,
                       "verdict": report.verdict,

@@ -78,9 +78,9 @@ def test_render_benchmark_reports_its_ratios():
 
 
 def test_compare_benchmark_reports_its_phases():
-    out = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_compare.py")],
+    out = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_compare.py"), "--size", "512", "270"],
                          capture_output=True, text=True, check=True, cwd=REPO, timeout=600)
     result = json.loads(out.stdout.strip().splitlines()[-1])
-    assert (result["width"], result["height"]) == (2048, 1080)
+    assert (result["width"], result["height"]) == (512, 270) and result["target_s"] is None
     assert set(result["timings_s"]) >= {"read", "display", "flip", "de2000", "report"}
     assert result["verdict"] in ("pass", "warn", "fail") and 0 < result["flip_mean"] < 1
