@@ -54,17 +54,26 @@ def _grid(plan, isotropic):
     return build_grid({"theta_i": theta, "phi_i": phi, "theta_o": "0:89:1", "phi_o": "0:360:2"})
 
 
-def _figures(material, plan, isotropic):
+def _figures(material, plan, isotropic, direct=False):
+    """The NURBS table's held-out and last-station figures, and the held-out figures of both
+    methods for their comparison (``compare``): of their tables, or with ``direct`` read at
+    the held-out directions without a table (accuracy.DirectAtIncidents, as test_accuracy
+    does: the scattered baseline's RBF then evaluates 1,200 directions per incident
+    direction instead of a table's 16,200; the grid lookup, common to both, is left out)."""
     raw = _cleaned(material, plan)
     model = get_model(material)
     param, axes = _grid(plan, isotropic)
-    incidents = [(s.theta_i, s.phi_i) for s in prepare_scan(raw)]
-    out = {}
-    for method in ("nurbs", "scattered"):
-        table = resample(raw, param, axes, method=method, workers=2)
-        out[method] = {"held_out": accuracy.summary(accuracy.held_out_error(table, model, incidents, n=1200, seed=5)),
-                       "last": accuracy.summary(accuracy.last_station_error(table, model, raw)),
-                       "info": table.provenance["resample"]}
+    scans = prepare_scan(raw)
+    incidents = [(s.theta_i, s.phi_i) for s in scans]
+    held_out = lambda f: accuracy.summary(accuracy.held_out_error(f, model, incidents, n=1200, seed=5))  # noqa: E731
+    table = resample(raw, param, axes, method="nurbs", workers=2)
+    out = {"nurbs": {"held_out": held_out(table), "last": accuracy.summary(accuracy.last_station_error(table, model, raw)),
+                     "info": table.provenance["resample"]}}
+    if direct:
+        out["compare"] = {m: held_out(accuracy.DirectAtIncidents(scans, m)) for m in ("nurbs", "scattered")}
+    else:
+        out["compare"] = {"nurbs": out["nurbs"]["held_out"],
+                          "scattered": held_out(resample(raw, param, axes, method="scattered", workers=2))}
     return out
 
 
@@ -80,15 +89,15 @@ def fabrics():
     spec = _make_plans()["irregular_fabric"]
     spec = dataclasses.replace(spec, incidents=((25.0, 95.0), (50.0, 140.0), (70.0, 0.0)))
     plan = parse_plan(irregular_plan_text(spec), Path("reduced.toml"))
-    return {m: _figures(m, plan, isotropic=False) for m in ("silk_lining", "cotton_shirt", "wool_suit")}
+    return {m: _figures(m, plan, isotropic=False, direct=True) for m in ("silk_lining", "cotton_shirt", "wool_suit")}
 
 
 def _check(fig):
-    n, s = fig["nurbs"], fig["scattered"]
+    n, c = fig["nurbs"], fig["compare"]
     assert n["held_out"]["median"] <= MEDIAN_MAX, n["held_out"]
     assert n["held_out"]["p95"] <= P95_MAX, n["held_out"]
     for q in ("median", "p95"):
-        assert n["held_out"][q] <= WORSE_THAN_BASELINE_MAX * s["held_out"][q], (q, n["held_out"], s["held_out"])
+        assert c["nurbs"][q] <= WORSE_THAN_BASELINE_MAX * c["scattered"][q], (q, c)
     assert n["last"]["median"] <= LAST_STATION_MEDIAN_MAX, n["last"]
     assert n["info"]["fallback"] == [], n["info"]["fallback"]
 
