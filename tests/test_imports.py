@@ -132,3 +132,16 @@ def test_the_cli_is_thin_and_the_demo_does_not_drive_it():
     assert not {d for d in demo if d.startswith("usd_brdf.cli")}
     long = {p.name: n for p in (PACKAGE / "cli").glob("*.py") if (n := len(p.read_text().splitlines())) > 200}
     assert long == {}
+
+
+def test_the_cli_parser_loads_no_compiled_kernels():
+    """``usd-brdf --help``, and a command that needs no table (``acquire``, ``raw``), start without
+    importing numba or the table package: their kernels' import cost about 1.4 s per process."""
+    import subprocess
+    import sys
+
+    probe = ("import sys; from usd_brdf.cli.main import build_parser; build_parser(); "
+             "import usd_brdf.device.acquire, usd_brdf.raw.csv_io; "
+             "print(sorted(m for m in ('numba', 'usd_brdf.table', 'pxr') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, cwd=REPO)
+    assert out.stdout.strip() == "[]", out.stdout

@@ -27,6 +27,9 @@ import numpy as np
 
 #: Default byte limit of a text input (edit list, plan, preset, thresholds): 64 MiB.
 MAX_TEXT_BYTES = 1 << 26
+#: The largest table file a reader accepts, in values (channels included): 2^26 (256 MiB of float32),
+#: which admits the documented 18 x 36 x 90 x 180 RGB + confidence grid (usd_brdf.table.formats).
+MAX_READ_VALUES = 1 << 26
 #: Deepest JSON nesting accepted (an edit list needs 4, table metadata 3).
 MAX_JSON_DEPTH = 64
 #: Longest JSON integer, in digits (int64 needs 19).

@@ -89,7 +89,7 @@ def samples_limit(parser) -> None:
 
 
 def values_limit(parser) -> None:
-    from ..table.formats.exr import MAX_READ_VALUES
+    from ..readers import MAX_READ_VALUES
 
     limit_option(parser, "values", MAX_READ_VALUES, "table files declaring values")
 

@@ -29,18 +29,17 @@ import OpenImageIO as oiio
 
 from ...errors import TableError, TableFormatError
 from ...imageio import write_image
-from ...readers import check_inflation, finite_number, loads_json, open_regular
+from ...readers import MAX_READ_VALUES, check_inflation, finite_number, loads_json, open_regular
 from ..brdf_table import MAX_VALUE, UNITS, Axis, BrdfTable, check_axis, wavelength_of
 from ..parameterization import PARAMETERIZATIONS
 
 FORMAT_VERSION = 1
 CONFIDENCE = "confidence"
-#: The largest table a reader accepts, in values (channels included): 2^26 (256 MiB of float32), which
-#: admits the documented 18 x 36 x 90 x 180 RGB + confidence grid. Checked from the header before anything
-#: else; pixels are read in blocks straight into the table (at the limit a read peaks near 500 MB,
-#: the interpreter and OpenImageIO included, so a small file must also pass MAX_TABLE_INFLATION).
-#: ``max_values`` raises it.
-MAX_READ_VALUES = 1 << 26
+#: MAX_READ_VALUES (defined in usd_brdf.readers, so the CLI's parser can show it without importing
+#: the table package and its compiled kernels): the largest table a reader accepts, checked from the
+#: header before anything else; pixels are read in blocks straight into the table (at the limit a read
+#: peaks near 500 MB, the interpreter and OpenImageIO included, so a small file must also pass
+#: MAX_TABLE_INFLATION). ``max_values`` raises it.
 #: Above 64 MiB decoded, a table file may decode to at most this many times its size on disk, so a
 #: 1 MB file decodes to at most 128 MiB. Measured values compress 1.4-4:1 with EXR's ZIP; a constant
 #: table on the standard grid 775:1, a bomb of zeros further. A raised ``max_values`` lifts it.
