@@ -183,6 +183,17 @@ def test_resume_refuses_a_changed_scene_or_a_damaged_state(scene, partial, capsy
     assert "sha256 differs" in capsys.readouterr().err
 
 
+def test_resume_refuses_a_state_of_another_dome_sampler(scene, partial, monkeypatch):
+    """A partial render's samples are not continued by another dome sampler (the alias table
+    of states saved before issue 20's CDF inversion): the images would match neither build."""
+    from usd_brdf.render import environment
+    from usd_brdf.render.files import render_to_file
+
+    monkeypatch.setattr(environment, "DOME_SAMPLING", "alias")
+    with pytest.raises(ResumeError, match="dome_sampling 'cdf-inversion' != 'alias' asked"):
+        render_to_file(scene, partial, RenderSettings(W, H, SPP, SEED, 8, threads=1), resume=True)
+
+
 def test_resume_of_a_finished_render_is_refused(scene, tmp_path, capsys):
     out = tmp_path / "done.exr"
     args = ["render", str(scene), "--out", str(out), "--res", "8", "6", "--spp", "4", "--seed", "1"]

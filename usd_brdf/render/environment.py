@@ -28,6 +28,11 @@ from ..color.luminance import LUMA_REC709
 from ..latlong import bilinear, direction_to_uv, uv_to_direction
 from .prefetch import prefetch
 
+#: How dome samples are drawn, recorded in resume states (:func:`.progressive.identity`):
+#: a partial render whose samples came from another dome sampler (Walker's alias table,
+#: before issue 20's inversion) is not continued with this one.
+DOME_SAMPLING = "cdf-inversion"
+
 
 @dataclass(frozen=True)
 class Environment:

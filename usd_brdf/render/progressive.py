@@ -114,6 +114,7 @@ def identity(scene_digest: str, settings, camera=None, overrides=None, render_co
     on (every setting but :data:`IMAGE_INDEPENDENT`; workers do not count either)."""
     from .. import __version__
     from .chunks import CHUNK_SPP
+    from .environment import DOME_SAMPLING
 
     return {
         "scene_digest": scene_digest,
@@ -124,6 +125,7 @@ def identity(scene_digest: str, settings, camera=None, overrides=None, render_co
         "working_space": working_space,
         "ocio": ocio,
         "chunk_spp": CHUNK_SPP,
+        "dome_sampling": DOME_SAMPLING,
         "usd_brdf": __version__,
     }
 
