@@ -160,14 +160,14 @@ def merge(bracket: Bracket, response: np.ndarray | None = None) -> Merged:
         z = image.astype(np.float64) / peak                    # normalised codes (linear EXRs: by the peak)
         weight = np.minimum(z, 1.0 - z)
         weight[(z <= CLIP_MARGIN) | (z >= 1.0 - CLIP_MARGIN)] = 0.0
-        linear = _apply_response(z, response) if bracket.encoded else z
+        linear = _apply_response(z, response, bracket.bits) if bracket.encoded else z
         num += weight * linear / t
         den += weight
     radiance = num / np.maximum(den, 1e-300)
     never = den <= 0
     if np.any(never):
         z = bracket.images[darkest].astype(np.float64) / peak
-        fallback = (_apply_response(z, response) if bracket.encoded else z) / bracket.times[darkest]
+        fallback = (_apply_response(z, response, bracket.bits) if bracket.encoded else z) / bracket.times[darkest]
         radiance[never] = fallback[never]
     if not bracket.encoded:
         radiance *= peak
@@ -175,9 +175,14 @@ def merge(bracket: Bracket, response: np.ndarray | None = None) -> Merged:
     return Merged(radiance.astype(np.float32), response, clipped, bracket.times)
 
 
-def _apply_response(z: np.ndarray, response: np.ndarray) -> np.ndarray:
-    codes = np.arange(256) / 255.0
+def _apply_response(z: np.ndarray, response: np.ndarray, bits: int) -> np.ndarray:
+    """f^-1 of normalised codes ``z`` in [0, 1]: linear between the 256 nodes of ``response``.
+    8-bit codes sit on the nodes, so they are looked up (5x faster than interpolating)."""
+    if bits == 8:
+        codes = np.clip(np.rint(z * 255.0), 0, 255).astype(np.intp)
+        return np.take_along_axis(response, codes.reshape(-1, 3), axis=0).reshape(z.shape)
+    nodes = np.arange(256) / 255.0
     out = np.empty_like(z)
     for c in range(3):
-        out[..., c] = np.interp(z[..., c], codes, response[:, c])
+        out[..., c] = np.interp(z[..., c], nodes, response[:, c])
     return out
