@@ -33,8 +33,12 @@ def test_one_and_two_workers_give_the_same_image(tmp_path):
     one = render_distributed(path, settings, workers=1)
     with dask_client(workers=2) as client:
         # LocalCluster workers run one thread of numba and BLAS each.
-        env = client.run(lambda: {k: os.environ.get(k) for k in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS")})
-        assert len(env) == 2 and all(e == {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"} for e in env.values())
+        env = client.run(lambda: {k: os.environ.get(k) for k in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS",
+                                                                  "MALLOC_TRIM_THRESHOLD_")})
+        # ... and glibc's own malloc thresholds: not the nanny's MALLOC_TRIM_THRESHOLD_, in them or in us
+        assert len(env) == 2 and all(e == {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
+                                           "MALLOC_TRIM_THRESHOLD_": None} for e in env.values())
+        assert os.environ.get("MALLOC_TRIM_THRESHOLD_") is None
         two = render_distributed(path, settings, client=client)
         # --max-triangles reaches the workers' scene loads (it used to stay with the client).
         with pytest.raises(SceneError, match="max-triangles"):
@@ -42,6 +46,34 @@ def test_one_and_two_workers_give_the_same_image(tmp_path):
     assert np.array_equal(one, two)
     assert np.array_equal(one, local)
     assert one.shape == (24, 32, 3) and one.mean() > 0
+
+
+_PAGE_FAULTS = """
+import resource
+import numpy as np
+from usd_brdf.render.distributed import undo_nanny_malloc_trim
+
+def faults():                           # minor page faults of 200 allocations of 2 MiB
+    start = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(200):
+        a = np.ones(1 << 18)
+        del a
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - start
+
+before = faults()
+undo_nanny_malloc_trim()
+print(before, faults())
+"""
+
+
+def test_a_worker_under_the_nannys_malloc_setting_reuses_its_arrays_again():
+    """``dask worker``'s nanny sets MALLOC_TRIM_THRESHOLD_=65536, which freezes glibc's mmap
+    threshold: every array above 128 KiB is mapped and faulted in afresh (the renderer ran
+    1.75x slower on one worker than in a plain process). The tasks undo it."""
+    env = dict(os.environ, MALLOC_TRIM_THRESHOLD_="65536")
+    out = subprocess.run([sys.executable, "-c", _PAGE_FAULTS], env=env, capture_output=True, text=True, check=True)
+    before, after = (int(x) for x in out.stdout.split())
+    assert before > 50_000 and after < before / 20, (before, after)
 
 
 @pytest.fixture

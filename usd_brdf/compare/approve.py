@@ -149,13 +149,14 @@ def inputs_digest(entry: dict, scene_path: str) -> str:
 def run_entry(entry: dict, out_dir: str) -> dict:
     """Bind (if needed), render and compare one entry; its summary row. Runs on a Dask worker."""
     from ..models import get_model
+    from ..render.distributed import undo_nanny_malloc_trim
     from ..render.files import render_to_file
+    from ..render.scene_files import check_scene_files
     from ..render.tracer import RenderSettings
     from ..usd.bind import bind
     from .compare import compare
 
-    from ..render.scene_files import check_scene_files
-
+    undo_nanny_malloc_trim()            # a `dask worker` started by hand (its nanny's malloc setting)
     folder = Path(out_dir) / entry["name"]
     folder.mkdir(parents=True, exist_ok=True)
     confine = entry.get("confine")

@@ -54,6 +54,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, tasks:
     at most ``tasks`` when given, at least 1, no dashboard), their numba and BLAS limited
     to ``worker_threads`` threads (:func:`worker_env`), and closes it on exit.
     """
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -71,8 +72,12 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, tasks:
     main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
-        cluster = LocalCluster(n_workers=max(1, n), threads_per_worker=1, processes=True, dashboard_address=None,
-                               env=worker_env(worker_threads))
+        # The nanny puts its pre-spawn variables into this process's environment too
+        # (distributed/nanny.py), so processes started later would inherit the malloc
+        # setting undone in the workers by undo_nanny_malloc_trim: leave it out.
+        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+            cluster = LocalCluster(n_workers=max(1, n), threads_per_worker=1, processes=True,
+                                   dashboard_address=None, env=worker_env(worker_threads))
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)
@@ -85,10 +90,44 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, tasks:
 
 
 def limit_threads(threads: int) -> None:
-    """numba's parallel kernels on this thread use at most ``threads`` threads."""
+    """numba's parallel kernels on this thread use at most ``threads`` threads, and malloc
+    keeps the renderer's arrays (:func:`undo_nanny_malloc_trim`)."""
     import numba
 
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    undo_nanny_malloc_trim()
+
+
+#: glibc's mallopt parameters (malloc.h) and the values its dynamic rule reaches on 64-bit
+#: Linux: the mmap threshold grows up to 32 MiB, the trim threshold to twice that.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_MMAP_THRESHOLD, _TRIM_THRESHOLD = 32 << 20, 64 << 20
+_malloc_tuned = False
+
+
+def undo_nanny_malloc_trim() -> None:
+    """Give a Dask worker process glibc's usual large-block reuse back (once per process).
+
+    Dask's nanny starts workers with ``MALLOC_TRIM_THRESHOLD_=65536``
+    (``distributed.nanny.pre-spawn-environ``). Setting it also freezes glibc's mmap
+    threshold at 128 KiB, so each per-bounce array of the renderer is mapped afresh and
+    faulted in page by page: a one-thread render of the bench frame took 25.1 s in place
+    of 14.3 s (1.6 M page faults, 6.8 s in the kernel). ``mallopt`` sets both thresholds
+    to what glibc's own rule would have reached. It does nothing outside glibc, or when the
+    variable is not set (a plain process keeps glibc's rule).
+    """
+    global _malloc_tuned
+    if _malloc_tuned or "MALLOC_TRIM_THRESHOLD_" not in os.environ:
+        return
+    _malloc_tuned = True
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD)
+        libc.mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD)
+    except (OSError, AttributeError):
+        pass
 
 
 def _render_chunk(scene_path: str, digest: str, camera, overrides, ocio, working_space, render_context,
