@@ -177,7 +177,7 @@ def merge(bracket: Bracket, response: np.ndarray | None = None) -> Merged:
 
 def _apply_response(z: np.ndarray, response: np.ndarray, bits: int) -> np.ndarray:
     """f^-1 of normalised codes ``z`` in [0, 1]: linear between the 256 nodes of ``response``.
-    8-bit codes sit on the nodes, so they are looked up (5x faster than interpolating)."""
+    8-bit codes sit on the nodes, so they are looked up rather than interpolated."""
     if bits == 8:
         codes = np.clip(np.rint(z * 255.0), 0, 255).astype(np.intp)
         return np.take_along_axis(response, codes.reshape(-1, 3), axis=0).reshape(z.shape)

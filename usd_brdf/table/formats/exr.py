@@ -35,11 +35,12 @@ from ..parameterization import PARAMETERIZATIONS
 
 FORMAT_VERSION = 1
 CONFIDENCE = "confidence"
-#: MAX_READ_VALUES (defined in usd_brdf.readers, so the CLI's parser can show it without importing
-#: the table package and its compiled kernels): the largest table a reader accepts, checked from the
-#: header before anything else; pixels are read in blocks straight into the table (at the limit a read
-#: peaks near 500 MB, the interpreter and OpenImageIO included, so a small file must also pass
-#: MAX_TABLE_INFLATION). ``max_values`` raises it.
+# MAX_READ_VALUES (defined in usd_brdf.readers, so the CLI's parser can show it without importing
+# the table package and its compiled kernels): the largest table a reader accepts, checked from the
+# header before anything else; pixels are read in blocks straight into the table (at the limit a read
+# peaks near 500 MB, the interpreter and OpenImageIO included, so a small file must also pass
+# MAX_TABLE_INFLATION). ``max_values`` raises it.
+
 #: Above 64 MiB decoded, a table file may decode to at most this many times its size on disk, so a
 #: 1 MB file decodes to at most 128 MiB. Measured values compress 1.4-4:1 with EXR's ZIP; a constant
 #: table on the standard grid 775:1, a bomb of zeros further. A raised ``max_values`` lifts it.
