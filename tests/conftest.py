@@ -65,6 +65,29 @@ def plan_text(incidents, step: float, stop: float = 80.0, name: str = "test") ->
     return "\n".join(rows)
 
 
+def sigint_as_in_a_terminal() -> None:
+    """``preexec_fn`` for a child that a test interrupts with SIGINT: the default disposition,
+    as under a terminal's Ctrl-C, whatever this test process has.
+
+    An ignored SIGINT is inherited across exec, and a Python started with it ignored never
+    raises KeyboardInterrupt. In one CI run (2026-12-17) both SIGINT tests of one xdist
+    worker saw their child ignore the signal (a demo that ran on, a scan that completed),
+    while the same tests passed alone and in every other run; which earlier test left that
+    worker ignoring SIGINT is not known. The tests warn when they find it so.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def warn_if_sigint_ignored() -> None:
+    import signal
+    import warnings
+
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        warnings.warn("this test process ignores SIGINT: a test before this one left it so")
+
+
 def run_cli(capsys, *argv):
     """``usd-brdf argv...`` in-process: (exit code, stdout, stderr)."""
     from usd_brdf.cli import main

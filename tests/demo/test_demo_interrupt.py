@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import REPO
+from tests.conftest import REPO, sigint_as_in_a_terminal, warn_if_sigint_ignored
 
 INTERRUPTED = 4
 CLI = [sys.executable, "-m", "usd_brdf.cli"]
@@ -46,9 +46,10 @@ def test_an_interrupted_demo_exits_4_and_leaves_nothing_behind(tmp_path, sig):
     (stale / "raw.npz").write_bytes(b"x" * 1000)
     log = tmp_path / "stdout.txt"
     with open(log, "w") as stdout:
+        warn_if_sigint_ignored()
         proc = subprocess.Popen(CLI + ["demo", str(out), "--quick"], cwd=tmp_path, stdout=stdout,
                                 stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONPATH=str(REPO)),
-                                start_new_session=True)
+                                start_new_session=True, preexec_fn=sigint_as_in_a_terminal)
     try:
         deadline = time.monotonic() + 120
         found = None

@@ -32,7 +32,7 @@ from usd_brdf.device.journal import Journal, JournalError
 from usd_brdf.device.plan import load_plan, parse_plan
 from usd_brdf.device.protocol import Command, FrameError, Reply, unframe
 from usd_brdf.device.simulator import Defects, SimulatedDevice
-from tests.conftest import plan_text
+from tests.conftest import plan_text, sigint_as_in_a_terminal, warn_if_sigint_ignored
 from tests.device.test_acquire import wait_until
 from tests.device.transcript import TranscriptTransport, ok
 from tests.hostile.util import HANG_SECONDS, MEMORY_MB, SPECIAL, refuse, run_cli, special_file
@@ -671,8 +671,10 @@ def test_a_signal_mid_scan_exits_4_and_leaves_the_journal_consistent(tmp_path, s
     out = tmp_path / "out"
     try:
         url = sim.stdout.readline().strip()
+        warn_if_sigint_ignored()
         proc = subprocess.Popen(CLI + ["acquire", "--device", url, "--plan", str(plan), "--out", str(out)],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=sigint_as_in_a_terminal)
         wait_until(lambda: proc.poll() is not None or (
             (out / JOURNAL).exists() and (out / JOURNAL).read_bytes().count(b"\n") > 20), HANG_SECONDS)
         proc.send_signal(sig)
