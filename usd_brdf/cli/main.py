@@ -87,7 +87,7 @@ def _forget_nested_keyboard_interrupt() -> None:
 
         ctypes.pythonapi.PyRun_SimpleString(b"pass")
     except (ImportError, AttributeError, OSError):
-        pass
+        return                          # not CPython: no such flag
 
 
 def _refuse_overwriting_inputs(args: argparse.Namespace) -> None:

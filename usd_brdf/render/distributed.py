@@ -90,12 +90,10 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, tasks:
 
 
 def limit_threads(threads: int) -> None:
-    """numba's parallel kernels on this thread use at most ``threads`` threads, and malloc
-    keeps the renderer's arrays (:func:`undo_nanny_malloc_trim`)."""
+    """numba's parallel kernels on this thread use at most ``threads`` threads."""
     import numba
 
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
-    undo_nanny_malloc_trim()
 
 
 #: glibc's mallopt parameters (malloc.h) and the values its dynamic rule reaches on 64-bit
@@ -127,7 +125,7 @@ def undo_nanny_malloc_trim() -> None:
         libc.mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD)
         libc.mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD)
     except (OSError, AttributeError):
-        pass
+        return                          # not glibc: the nanny's variable means nothing to this malloc
 
 
 def _render_chunk(scene_path: str, digest: str, camera, overrides, ocio, working_space, render_context,
@@ -135,6 +133,7 @@ def _render_chunk(scene_path: str, digest: str, camera, overrides, ocio, working
     from .tracers import tracer_for
 
     limit_threads(threads)
+    undo_nanny_malloc_trim()
     tracer = tracer_for(scene_path, digest, camera, overrides, ocio, working_space, render_context, max_triangles)
     return tracer.render_samples(dataclasses.replace(settings, threads=threads), lo, hi)
 
@@ -148,6 +147,7 @@ def warm_worker(scene_path: str, digest: str, camera=None, overrides=None, ocio=
     from .tracers import tracer_for
 
     limit_threads(threads)
+    undo_nanny_malloc_trim()
     start = time.perf_counter()
     tracer = tracer_for(scene_path, digest, camera, overrides, ocio, working_space, render_context, max_triangles)
     loaded = time.perf_counter()
