@@ -65,15 +65,28 @@ def plan_text(incidents, step: float, stop: float = 80.0, name: str = "test") ->
     return "\n".join(rows)
 
 
+def _sigint_ignored() -> bool:
+    import signal
+
+    return signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+
+
+#: Whether this test process started with SIGINT ignored. A command started in the background
+#: by a non-interactive shell (``cmd &`` without job control, as some CI runners launch their
+#: script) has SIGINT and SIGQUIT ignored, and an ignored disposition is inherited across fork
+#: and exec, so pytest, its xdist workers and every child they start ignore Ctrl-C's signal.
+SIGINT_IGNORED_AT_START = _sigint_ignored()
+
+
 def sigint_as_in_a_terminal() -> None:
     """``preexec_fn`` for a child that a test interrupts with SIGINT: the default disposition,
     as under a terminal's Ctrl-C, whatever this test process has.
 
-    An ignored SIGINT is inherited across exec, and a Python started with it ignored never
-    raises KeyboardInterrupt. In one CI run (2026-12-17) both SIGINT tests of one xdist
-    worker saw their child ignore the signal (a demo that ran on, a scan that completed),
-    while the same tests passed alone and in every other run; which earlier test left that
-    worker ignoring SIGINT is not known. The tests warn when they find it so.
+    A Python started with SIGINT ignored never raises KeyboardInterrupt. In one CI run
+    (2026-12-17) the SIGINT tests saw their child ignore the signal (a demo that ran on, a
+    scan that completed), while they passed by hand. In the next CI run all four SIGINT tests,
+    on both xdist workers, found SIGINT ignored: most likely the runner starts the suite so
+    (:data:`SIGINT_IGNORED_AT_START`); ``bash -c 'pytest ... &'`` reproduces it here.
     """
     import signal
 
@@ -81,11 +94,16 @@ def sigint_as_in_a_terminal() -> None:
 
 
 def warn_if_sigint_ignored() -> None:
-    import signal
+    """Say so when this test process ignores SIGINT, and whether it inherited that or a test did it."""
     import warnings
 
-    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
-        warnings.warn("this test process ignores SIGINT: a test before this one left it so")
+    if not _sigint_ignored():
+        return
+    if SIGINT_IGNORED_AT_START:
+        warnings.warn("this test process was started with SIGINT ignored (e.g. a background job of a "
+                      "non-interactive shell); the child gets the default disposition back")
+    else:
+        warnings.warn("this test process ignores SIGINT, though it did not at start: a test before this one left it so")
 
 
 def run_cli(capsys, *argv):

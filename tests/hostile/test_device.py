@@ -691,3 +691,4 @@ def test_a_signal_mid_scan_exits_4_and_leaves_the_journal_consistent(tmp_path, s
     finally:
         sim.terminate()
         sim.wait(10)
+        sim.stdout.close()
