@@ -243,15 +243,17 @@ def _blind_spot(theta: np.ndarray, phi_o: float, wi: np.ndarray) -> np.ndarray:
     True when the gap, at most :data:`BRIDGE_MAX_DEG` wide, passes within
     :data:`BLIND_SPOT_DEG` of the retro-reflection direction ``wi``, where the detector
     shadows the source on every instrument: a gap the run's own curve bridges (across the
-    pole too, where the blind spot of theta_i = 0 lies)."""
+    pole too, where the blind spot of theta_i = 0 lies). Each gap is probed at 16 evenly
+    spaced polar angles, ends included (``np.linspace``'s points, all gaps at once)."""
     out = np.zeros(len(theta), dtype=bool)
-    for g in range(len(theta) - 1):
-        a, b = theta[g], theta[g + 1]
-        if b - a > np.radians(BRIDGE_MAX_DEG):
-            continue
-        t = np.linspace(a, b, 16)
-        d = spherical_to_direction(t, np.full_like(t, phi_o)) @ np.asarray(wi, dtype=np.float64)
-        out[g] = bool(np.max(d) >= np.cos(np.radians(BLIND_SPOT_DEG)))
+    a, b = theta[:-1], theta[1:]
+    g = np.flatnonzero(b - a <= np.radians(BRIDGE_MAX_DEG))
+    if len(g) == 0:
+        return out
+    t = np.arange(16.0)[None, :] * ((b[g] - a[g]) / 15.0)[:, None] + a[g][:, None]
+    t[:, -1] = b[g]
+    d = spherical_to_direction(t, np.full_like(t, phi_o)) @ np.asarray(wi, dtype=np.float64)
+    out[g] = np.max(d, axis=1) >= np.cos(np.radians(BLIND_SPOT_DEG))
     return out
 
 
@@ -263,13 +265,9 @@ def _bridged(theta: np.ndarray, recorded: np.ndarray, limit: float) -> np.ndarra
     if len(recorded) == 0:
         return out
     points = np.unique(np.concatenate([theta, recorded]))
-    steps = np.diff(points)
-    for g in range(len(theta) - 1):
-        a, b = theta[g], theta[g + 1]
-        if b - a > np.radians(BRIDGE_MAX_DEG):
-            continue
-        within = (points[:-1] >= a) & (points[1:] <= b)
-        out[g] = bool(np.all(steps[within] <= limit))
+    wide = np.concatenate([[0], np.cumsum(np.diff(points) > limit)])   # steps wider than limit, up to each point
+    ia, ib = np.searchsorted(points, theta[:-1]), np.searchsorted(points, theta[1:])
+    out[:-1] = (theta[1:] - theta[:-1] <= np.radians(BRIDGE_MAX_DEG)) & (wide[ib] == wide[ia])
     return out
 
 
