@@ -57,7 +57,12 @@ class RenderSettings:
     seed: int = 0
     max_depth: int = 8              # scattering events per path (Mitsuba's max_depth is this + 1)
     threads: int = 2
-    batch_paths: int = 32768        # paths traced together (numpy overhead against cache size)
+    #: Paths traced together: Python and numpy overhead per batch against memory per batch. At
+    #: 32768 a batch's per-bounce arrays (up to 3 MiB each) were returned to the kernel and
+    #: faulted in again by the worker threads' glibc arenas: on two threads, 0.5 M page faults and
+    #: 1.1 s of system time per 3.3 s frame (bench scene, 256 x 256, 64 spp); 16384 takes that
+    #: frame 2.86 s against 3.30 s (mean of 3), one thread unchanged (5.23 s against 5.21 s).
+    batch_paths: int = 16384
     sampler: str = "zsobol"         # the sample stream (rng.SAMPLERS): "zsobol" or "independent"
     dome_candidates: int = 2        # resampled dome NEE: candidates per strategy (0: NEE + power-heuristic MIS)
     kernel: str = "numba"           # the per-vertex code (KERNELS): compiled wavefront, or the numpy reference
