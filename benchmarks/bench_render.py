@@ -32,6 +32,7 @@ each renderer's ``c`` is the mean of ``MSE * spp`` over its two renders (both ar
 reported, so the law can be checked) and its time per sample per pixel is taken from the
 ``spp`` render; the time to reach our MSE at ``spp`` is then ``(c / MSE_ours) * t_per_spp``
 (interpolated or extrapolated by that law), and the ratios are ours over theirs.
+Our renders (equal spp and both levels) are timed before the process first imports Mitsuba.
 ``--kernel numpy`` times the numpy reference path instead of the compiled wavefront.
 
 ``--cold-compile`` also times a first render (the bench scene at 32 x 32, 4 spp) in a fresh
@@ -256,17 +257,24 @@ def geometry_mask(tracer: Tracer, res: int) -> np.ndarray:
     return (tracer._intersect(o, d)[1] >= 0).reshape(res, res)
 
 
-def error_curve(render, levels, ref: np.ndarray, mask: np.ndarray) -> list[dict]:
-    """``render(spp) -> image`` timed at each spp of ``levels``, with its MSE against ``ref``
-    over ``mask`` (RGB mean)."""
+def timed_renders(render, levels) -> list[dict]:
+    """``render(spp) -> image`` timed at each spp of ``levels``."""
     out = []
     for spp in levels:
         start = time.perf_counter()
         image = render(spp)
-        seconds = time.perf_counter() - start
-        mse = float(np.mean(((image[..., :3] - ref) ** 2).mean(axis=-1)[mask]))
-        out.append({"spp": spp, "seconds": seconds, "mse": mse})
+        out.append({"spp": spp, "seconds": time.perf_counter() - start, "image": image})
     return out
+
+
+def error_curve(renders: list[dict], ref: np.ndarray, mask: np.ndarray) -> list[dict]:
+    """The :func:`timed_renders` with their MSE against ``ref`` over ``mask`` (RGB mean)."""
+    return [{"spp": r["spp"], "seconds": r["seconds"],
+             "mse": float(np.mean(((r["image"][..., :3] - ref) ** 2).mean(axis=-1)[mask]))} for r in renders]
+
+
+def error_levels(spp: int) -> list[int]:
+    return sorted({max(spp // 4, 1), spp})
 
 
 def equal_error(curves: dict, ref_spp: int) -> dict:
@@ -299,16 +307,22 @@ def equal_error(curves: dict, ref_spp: int) -> dict:
     return out
 
 
-def time_to_equal_error(tracer: Tracer, plain: Path, res: int, spp: int, ref_spp: int, kernel: str) -> dict:
-    """Renders of ours and of both Mitsuba variants at spp / 4 and spp against the cached reference."""
+def our_error_renders(tracer: Tracer, res: int, spp: int, kernel: str) -> list[dict]:
+    """Our renders of the equal-error curve, timed before this process first imports Mitsuba
+    (so that no renderer is timed with another one loaded beside it)."""
+    threads = os.cpu_count() or 1
+    return timed_renders(lambda n: render_scene(tracer, RenderSettings(
+        res, res, n, 0, DEPTH, threads, kernel=kernel, dome_candidates=CANDIDATES)), error_levels(spp))
+
+
+def time_to_equal_error(tracer: Tracer, plain: Path, res: int, spp: int, ref_spp: int, ours: list[dict]) -> dict:
+    """``ours`` (:func:`our_error_renders`) and renders of both Mitsuba variants at spp / 4 and
+    spp against the cached reference."""
     ref, ref_seconds = reference(plain, res, ref_spp)
     if ref is None:
         return {}
     mask = geometry_mask(tracer, res)
-    levels = sorted({max(spp // 4, 1), spp})
-    threads = os.cpu_count() or 1
-    curves = {"ours": error_curve(lambda n: render_scene(tracer, RenderSettings(
-        res, res, n, 0, DEPTH, threads, kernel=kernel, dome_candidates=CANDIDATES)), levels, ref, mask)}
+    curves = {"ours": error_curve(ours, ref, mask)}
     import mitsuba as mi
 
     for variant in ("scalar_rgb", "llvm_ad_rgb"):
@@ -316,8 +330,9 @@ def time_to_equal_error(tracer: Tracer, plain: Path, res: int, spp: int, ref_spp
             mi.set_variant(variant)
             scene = crossval.mitsuba_scene(plain, res, res, spp, DEPTH)
             np.array(mi.render(scene, spp=4))                        # warm-up (the LLVM JIT compiles here)
-            curves[variant] = error_curve(lambda n: np.array(mi.render(scene, spp=n, seed=0), dtype=np.float64),
-                                          levels, ref, mask)
+            renders = timed_renders(lambda n: np.array(mi.render(scene, spp=n, seed=0), dtype=np.float64),
+                                    error_levels(spp))
+            curves[variant] = error_curve(renders, ref, mask)
         except Exception as exc:                                     # a variant that cannot run here
             print(f"bench_render: mitsuba {variant} unavailable: {exc}", file=sys.stderr)
     out = equal_error(curves, ref_spp)
@@ -491,12 +506,13 @@ def main(argv: list[str] | None = None) -> int:
             render_scene(tracer, dataclasses.replace(settings, threads=1))
             t_one = time.perf_counter() - start
             scaling = {"one_thread_render_s": round(t_one, 2), "thread_speedup": round(t_one / t_ours, 2)}
-        theirs = mitsuba_times(plain, args.res, args.spp)
         raw = raw_embree_rays_per_s(tracer, threads)
         shares = profile_shares(tracer, settings)
+        error_renders = None if args.no_equal_error else our_error_renders(tracer, args.res, args.spp, args.kernel)
+        theirs = mitsuba_times(plain, args.res, args.spp)               # Mitsuba is imported from here on
         budget = breakdown(tracer, plain, args.res, args.spp, args.kernel) if args.breakdown else {}
-        equal = {} if args.no_equal_error else time_to_equal_error(tracer, plain, args.res, args.spp, args.ref_spp,
-                                                                   args.kernel)
+        equal = {} if error_renders is None else time_to_equal_error(tracer, plain, args.res, args.spp,
+                                                                     args.ref_spp, error_renders)
     samples = args.res * args.res * args.spp
     vertices = stats["rays"]
     result = {
