@@ -7,15 +7,17 @@ A batch of paths advances one bounce at a time. At every vertex:
 1. **Emission found by the path**: rays that miss the geometry see the lights at
    infinity (dome, distant cones); rays that pass an area light see it. Beyond the
    camera ray, emission is weighted by the power heuristic against light sampling;
-   with the resampled dome estimator (``dome_candidates > 0``, the default) a dome is
-   seen by camera rays only, since its NEE covers all of its light.
+   with the resampled dome estimator (``dome_candidates > 0``; the default is 0) a dome
+   is seen by camera rays only, since its NEE covers all of its light.
 2. **Next-event estimation**: one light chosen uniformly, a direction sampled from it,
    a shadow ray; weighted by the power heuristic against BSDF sampling (weight 1 for
    delta lights). A dome instead gets resampled importance sampling: of
    ``dome_candidates`` dome samples and as many BSDF samples (the first is the path's
    continuation), weighted by the unshadowed ``f Le cos`` over the balance-heuristic
    density, one is kept and gets the shadow ray (:meth:`Tracer._nee_resampled`): the
-   product of a glossy lobe and a broad sky is sampled far better than by either alone.
+   product of a glossy lobe and a broad sky is sampled better per sample than by either
+   alone, though not per unit of time since the dome is sampled by CDF inversion
+   (:class:`RenderSettings`), so it is off by default.
 3. **BSDF sampling** continues the path; the throughput takes ``f cos / pdf``.
 4. **Russian roulette** from ``RR_DEPTH`` on, with survival ``min(0.95, max T)``.
 
@@ -64,7 +66,13 @@ class RenderSettings:
     #: frame 2.86 s against 3.30 s (mean of 3), one thread unchanged (5.23 s against 5.21 s).
     batch_paths: int = 16384
     sampler: str = "zsobol"         # the sample stream (rng.SAMPLERS): "zsobol" or "independent"
-    dome_candidates: int = 2        # resampled dome NEE: candidates per strategy (0: NEE + power-heuristic MIS)
+    #: Resampled dome NEE: candidates per strategy; 0 (the default) is plain NEE with the power
+    #: heuristic. With the dome sampled by CDF inversion, 2 candidates lower the per-sample error
+    #: by 5% (bench scene, MSE x spp 0.119 against 0.125) and the variance inside the demo's silk
+    #: by 42%, but cost 1.2-2.2x the time: variance x time is 16% worse on the bench scene on two
+    #: threads (mean of three paired runs), 32% on one (median of four), and 26% worse on the
+    #: demo's silk (2026-12-25).
+    dome_candidates: int = 0
     kernel: str = "numba"           # the per-vertex code (KERNELS): compiled wavefront, or the numpy reference
 
 
