@@ -244,17 +244,20 @@ def _blind_spot(theta: np.ndarray, phi_o: float, wi: np.ndarray) -> np.ndarray:
     :data:`BLIND_SPOT_DEG` of the retro-reflection direction ``wi``, where the detector
     shadows the source on every instrument: a gap the run's own curve bridges (across the
     pole too, where the blind spot of theta_i = 0 lies). Each gap is probed at 16 evenly
-    spaced polar angles, ends included (``np.linspace``'s points, all gaps at once)."""
+    spaced polar angles, ends included."""
     out = np.zeros(len(theta), dtype=bool)
-    a, b = theta[:-1], theta[1:]
-    g = np.flatnonzero(b - a <= np.radians(BRIDGE_MAX_DEG))
+    g = np.flatnonzero(_narrow_gaps(theta))
     if len(g) == 0:
         return out
-    t = np.arange(16.0)[None, :] * ((b[g] - a[g]) / 15.0)[:, None] + a[g][:, None]
-    t[:, -1] = b[g]
+    t = np.linspace(theta[g], theta[g + 1], 16, axis=1)
     d = spherical_to_direction(t, np.full_like(t, phi_o)) @ np.asarray(wi, dtype=np.float64)
     out[g] = np.max(d, axis=1) >= np.cos(np.radians(BLIND_SPOT_DEG))
     return out
+
+
+def _narrow_gaps(theta: np.ndarray) -> np.ndarray:
+    """Per gap ``theta[g] -> theta[g + 1]``: at most :data:`BRIDGE_MAX_DEG` wide (``len(theta) - 1``)."""
+    return np.diff(theta) <= np.radians(BRIDGE_MAX_DEG)
 
 
 def _bridged(theta: np.ndarray, recorded: np.ndarray, limit: float) -> np.ndarray:
@@ -267,7 +270,7 @@ def _bridged(theta: np.ndarray, recorded: np.ndarray, limit: float) -> np.ndarra
     points = np.unique(np.concatenate([theta, recorded]))
     wide = np.concatenate([[0], np.cumsum(np.diff(points) > limit)])   # steps wider than limit, up to each point
     ia, ib = np.searchsorted(points, theta[:-1]), np.searchsorted(points, theta[1:])
-    out[:-1] = (theta[1:] - theta[:-1] <= np.radians(BRIDGE_MAX_DEG)) & (wide[ib] == wide[ia])
+    out[:-1] = _narrow_gaps(theta) & (wide[ib] == wide[ia])
     return out
 
 
